@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import os
+import stat
 import sys
 
 import msgspec
@@ -19,6 +21,20 @@ class CliError(Exception):
         self.code = code
         self.message = message
         self.status = status
+
+
+def require_readable_file(path: str, code: str) -> None:
+    """CliError ``code`` (exit 2) for a path that exists but is not a regular file or
+    folder: reading a FIFO blocks until someone writes, a device may never end.
+
+    A missing file or a folder is left to the reader, whose message says so.
+    """
+    try:
+        mode = os.stat(path).st_mode
+    except (OSError, ValueError):
+        return
+    if not (stat.S_ISREG(mode) or stat.S_ISDIR(mode)):
+        raise CliError(code, f"{path}: not a regular file")
 
 
 def report(error: CliError, as_json: bool) -> int:

@@ -8,7 +8,7 @@ from typing import Any
 
 import msgspec
 
-from antnav.errors import EXIT_OK, CliError
+from antnav.errors import EXIT_OK, CliError, require_readable_file
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -19,6 +19,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     from common.recording import RecordingError, inspect_recording
 
+    require_readable_file(args.file, "bad_recording")
     try:
         summary = inspect_recording(args.file)
     except RecordingError as err:

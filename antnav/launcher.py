@@ -5,6 +5,13 @@ process (``python -m services.<name>``) that joins the bus through the
 launcher's in-process hub; the launcher waits on liveliness tokens (no
 sleeps), and its children are tied to it: on Linux each gets SIGTERM when the
 launcher dies (``PR_SET_PDEATHSIG``), so no orphan survives a crash either.
+
+A crashed service started again (:meth:`Deployment.restart`,
+:meth:`Deployment.restart_crashed`) gets the same arguments plus its
+:data:`RESTART_ARGS`: a restarted recorder keeps the crashed one's file (it
+records to ``FILE.<n>.mcap`` instead).  Every other service recovers from the
+bus (see docs/reliability-faults.md): the local planner plans again from the
+robot's pose, a restarted simulator starts the scenario again.
 """
 
 from __future__ import annotations
@@ -32,6 +39,9 @@ SERVICE_ORDER: tuple[str, ...] = (
 STOP_TIMEOUT_S = 5.0
 """SIGTERM, then SIGKILL after this long."""
 
+RESTART_ARGS: dict[str, tuple[str, ...]] = {"recorder": ("--no-overwrite",)}
+"""Arguments a service gets on a restart, after its own (and the bus's)."""
+
 
 def _die_with_parent() -> None:
     """In the child, before exec: ask the kernel for SIGTERM when the launcher dies."""
@@ -50,13 +60,16 @@ class ServiceProcess:
     log_path: Path
     process: subprocess.Popen[bytes] | None = None
     restarts: int = 0
+    restart_args: tuple[str, ...] = ()
+    """Added to ``argv`` once the service has been restarted (``restarts`` > 0)."""
 
     def start(self) -> None:
         self.log_path.parent.mkdir(parents=True, exist_ok=True)
         log = self.log_path.open("ab")
+        argv = [*self.argv, *self.restart_args] if self.restarts else self.argv
         try:
             self.process = subprocess.Popen(
-                self.argv,
+                argv,
                 stdin=subprocess.DEVNULL,
                 stdout=log,
                 stderr=subprocess.STDOUT,
@@ -115,6 +128,7 @@ class Deployment:
                 name,
                 [python, "-m", f"services.{name}", *service_args[name], *bus_args],
                 log_dir / f"{name}.log",
+                restart_args=RESTART_ARGS.get(name, ()),
             )
             for name in SERVICE_ORDER
             if name in service_args
@@ -129,16 +143,24 @@ class Deployment:
         """Services that exited although nobody asked them to."""
         return [s for s in self.services.values() if s.process and s.exit_code() is not None]
 
+    def restart(self, name: str) -> ServiceProcess:
+        """Start ``name`` again (after it exited), with its restart arguments."""
+        service = self.services[name]
+        if service.running():
+            raise RuntimeError(f"{name} is still running")
+        service.restarts += 1
+        service.start()
+        return service
+
     def restart_crashed(self, on_restart: Callable[[ServiceProcess], None] | None = None) -> int:
         """Start again every crashed service except one that finished cleanly (exit 0)."""
         count = 0
         for service in self.crashed():
             if service.exit_code() == 0:
                 continue
-            service.restarts += 1
             if on_restart:
                 on_restart(service)
-            service.start()
+            self.restart(service.name)
             count += 1
         return count
 

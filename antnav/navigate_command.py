@@ -21,13 +21,19 @@ if TYPE_CHECKING:
 PLANNERS = ("traditional", "improved")
 
 
+MAX_SEED = 2**31 - 1
+"""Largest seed a scenario or ``--seed`` takes (``sim.scenario.MAX_SEED``): a seed plus one per
+replan must stay an integer every message reader holds exactly."""
+
+
 def non_negative_int(text: str) -> int:
+    """An integer from 0 to :data:`MAX_SEED` (seeds, phase seeds)."""
     try:
         value = int(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {text!r}") from None
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {text!r}")
+    if not 0 <= value <= MAX_SEED:
+        raise argparse.ArgumentTypeError(f"expected an integer from 0 to {MAX_SEED}, got {text!r}")
     return value
 
 

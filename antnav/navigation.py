@@ -79,7 +79,7 @@ def navigate(
     start = start_cell(scenario, grid)
     goal = scenario.goal.cell
     config = DWAConfig.improved() if variant == "improved" else DWAConfig.traditional()
-    navigator = Navigator(grid, goal, scenario.robot, config)
+    navigator = Navigator(grid, goal, scenario.robot, config, scenario.detection_radius_m)
     first_plan = plan(grid, start, goal, GLOBAL_ALGORITHM, seed=seed)
     navigator.set_global_path(first_plan.path, 0.0)
     pose0 = start_pose(scenario, grid)

@@ -11,7 +11,15 @@ from antnav.errors import EXIT_BAD_INPUT, EXIT_NO_RESULT, EXIT_OK, CliError
 from common.grid import Cell, GridError, OccupancyGrid
 from common.map_formats import MapFormatError, load_map
 from common.movingai_scen import load_scen
-from services.global_planner.planner import ALGORITHMS, NoPathError, PlanResult, params_for, plan
+from services.global_planner.planner import (
+    ALGORITHMS,
+    NoPathError,
+    PlanResult,
+    PlanTooLargeError,
+    check_budget,
+    params_for,
+    plan,
+)
 from services.global_planner.planner import warm_up as warm_up_planner
 
 
@@ -58,6 +66,10 @@ def run(args: argparse.Namespace) -> int:
     grid = _load(args.map)
     overrides = {k: v for k, v in (("iterations", args.iterations), ("ants", args.ants)) if v}
     aco_params = None if args.algorithm == "astar" else params_for(args.algorithm, **overrides)
+    try:  # before the warm-up: a plan that cannot run fails at once
+        check_budget(grid, args.algorithm, aco_params)
+    except PlanTooLargeError as err:
+        raise CliError("too_large", f"{args.map}: {err}") from None
     warm_up_planner()
     if args.queries:
         if args.start or args.goal:
@@ -116,6 +128,8 @@ def _plan_one(
         raise CliError("bad_cell", str(err)) from None
     except NoPathError as err:
         raise CliError("no_path", str(err), EXIT_NO_RESULT) from None
+    except PlanTooLargeError as err:
+        raise CliError("too_large", str(err)) from None
     except ValueError as err:
         raise CliError("bad_parameter", str(err)) from None
     except (OverflowError, MemoryError):  # e.g. --ants 10**11: the colony cannot be allocated

@@ -28,7 +28,7 @@ from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
-from antnav.errors import EXIT_OK, CliError
+from antnav.errors import EXIT_OK, CliError, require_readable_file
 
 if TYPE_CHECKING:
     from common.recording import RecordedMessage, RecordingSummary
@@ -200,6 +200,7 @@ def run(args: argparse.Namespace) -> int:
     from common.recording import RecordingError, inspect_recording, iter_recorded
     from common.topics import TopicError
 
+    require_readable_file(args.file, "bad_recording")
     try:
         summary = inspect_recording(args.file)
         source_namespace = recording_namespace(summary)

@@ -4,14 +4,18 @@ The launcher opens the bus hub in its own process, starts the five services
 (recorder, map server, global planner, local planner, simulator), waits for
 their liveliness tokens, shows a live status line, waits for the simulator's
 mission outcome, stops everything cleanly and prints the outcome with the
-field names of ``antnav navigate --json``.
+field names of ``antnav navigate --json``.  With ``--secure`` the hub checks
+users and rights (:mod:`common.security`, fresh credentials for the run) and
+each service joins as its own user.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import queue
 import sys
+import tempfile
 import time
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -26,6 +30,7 @@ if TYPE_CHECKING:
     import zenoh
 
     from common.messages import MissionOutcome, NavigationStatus
+    from common.security import SecureProfile
     from common.topics import Topics
 
 DEFAULT_SCENARIO = "paper-20x20-dynamic"
@@ -50,10 +55,33 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--restart", action="store_true", help="restart a service that crashes")
     parser.add_argument("--namespace", default="antnav", help="key prefix of this deployment")
     parser.add_argument("--port", type=int, help="hub TCP port on 127.0.0.1 (default: a free one)")
+    parser.add_argument(
+        "--secure",
+        action="store_true",
+        help="Zenoh user/password authentication and access control, with fresh "
+        "credentials for this run (docs/security.md)",
+    )
+    parser.add_argument(
+        "--missions",
+        type=_positive_int,
+        default=1,
+        metavar="N",
+        help="run the scenario N times back to back in this deployment (soak runs)",
+    )
     parser.add_argument("--timeout-s", type=float, help="wall-clock limit for the mission")
     parser.add_argument("--log-dir", help="folder for the services' logs")
     parser.add_argument("--json", action="store_true", help="print the outcome as JSON")
     parser.add_argument("--quiet", action="store_true", help="no live status line")
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be at least 1, got {value}")
+    return value
 
 
 def default_recording_path(scenario_name: str) -> Path:
@@ -69,7 +97,14 @@ def service_arguments(args: argparse.Namespace, scenario: Path, record: Path | N
         "map_server": ["--scenario", str(scenario)],
         "global_planner": [],
         "local_planner": ["--scenario", str(scenario), "--planner", args.planner, *seed],
-        "simulator": ["--scenario", str(scenario), *clock, "--until-done"],
+        "simulator": [
+            "--scenario",
+            str(scenario),
+            *clock,
+            "--until-done",
+            "--missions",
+            str(args.missions),
+        ],
     }
     if record is not None:
         service_args["recorder"] = ["--output", str(record)]
@@ -91,16 +126,23 @@ def run(args: argparse.Namespace) -> int:
         record = Path(args.record) if args.record else default_recording_path(scenario.name)
         record.parent.mkdir(parents=True, exist_ok=True)
     log_dir = Path(args.log_dir) if args.log_dir else default_log_dir()
-    timeout_s = args.timeout_s or max(120.0, 4.0 * scenario.time_limit_s)
+    timeout_s = args.timeout_s or args.missions * max(120.0, 4.0 * scenario.time_limit_s)
 
     outcomes: queue.Queue[MissionOutcome] = queue.Queue()
     latest: dict[str, NavigationStatus] = {}
 
-    with open_local_hub(namespace=args.namespace, port=args.port) as hub:
-        topics = hub.bus.topics
-        deployment = Deployment.build(
-            hub.bus.cli_args(), service_arguments(args, scenario_path, record), log_dir
+    with contextlib.ExitStack() as stack:
+        profile = _secure_profile(args, stack)
+        router_config = None if profile is None else str(profile.router_config)
+        hub = stack.enter_context(
+            open_local_hub(namespace=args.namespace, port=args.port, config_file=router_config)
         )
+        topics = hub.bus.topics
+        own_args = service_arguments(args, scenario_path, record)
+        if profile is not None:
+            for name in own_args:
+                own_args[name] = [*own_args[name], "--config", str(profile.client_config(name))]
+        deployment = Deployment.build(hub.bus.cli_args(), own_args, log_dir)
         names = [n for n in SERVICE_ORDER if n in deployment.services]
         status_sub = TypedSubscriber(
             hub.session, topics.nav_status, NavigationStatus, lambda m: latest.update(last=m)
@@ -110,11 +152,19 @@ def run(args: argparse.Namespace) -> int:
             deployment.start_all()
             _wait_ready(hub.session, topics, names, deployment)
             _say(args, f"antnav up: {', '.join(names)} ready; scenario {scenario.name}")
-            outcome = _wait_outcome(args, deployment, outcomes, latest, timeout_s)
+            deadline = time.monotonic() + timeout_s
+            missions = [
+                _wait_outcome(args, deployment, outcomes, latest, deadline - time.monotonic())
+                for _ in range(args.missions)
+            ]
         finally:
             exit_codes = _stop(deployment)
             del status_sub, outcome_sub
-    result = _outcome_dict(outcome)
+    result = _outcome_dict(missions[-1])
+    if args.missions > 1:
+        result["missions"] = [_outcome_dict(outcome) for outcome in missions]
+        result["reached"] = all(outcome.reached for outcome in missions)
+        result["collisions"] = sum(outcome.collisions for outcome in missions)
     result["planner"] = result["planner"] or args.planner
     result["recording"] = str(record) if record else None
     result["restarts"] = {n: s.restarts for n, s in deployment.services.items() if s.restarts}
@@ -124,6 +174,20 @@ def run(args: argparse.Namespace) -> int:
     else:
         _print_summary(result)
     return EXIT_OK if result["reached"] else EXIT_NO_RESULT
+
+
+def _secure_profile(args: argparse.Namespace, stack: contextlib.ExitStack) -> SecureProfile | None:
+    """With ``--secure``: a fresh profile in a private folder removed after the run.
+
+    The hub (the launcher's own session, which the ACL does not filter)
+    enforces it; each service joins with its own user's config.
+    """
+    if not args.secure:
+        return None
+    from common.security import write_secure_profile
+
+    folder = stack.enter_context(tempfile.TemporaryDirectory(prefix="antnav-secure-"))
+    return write_secure_profile(Path(folder) / "profile", namespace=args.namespace)
 
 
 def _wait_ready(

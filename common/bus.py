@@ -690,8 +690,16 @@ class LocalBus:
     def topics(self) -> Topics:
         return Topics(self.namespace, self.robot)
 
-    def hub_options(self) -> BusOptions:
-        return BusOptions(self.namespace, self.robot, listen=(self.endpoint,), mode="router")
+    def hub_options(self, config_file: str | None = None) -> BusOptions:
+        """The hub's options: a router on :attr:`endpoint`, with ``config_file``'s other
+        settings when given (e.g. the secure profile's, :mod:`common.security`)."""
+        return BusOptions(
+            self.namespace,
+            self.robot,
+            listen=(self.endpoint,),
+            config_file=config_file,
+            mode="router",
+        )
 
     def client_options(self) -> BusOptions:
         return BusOptions(self.namespace, self.robot, connect=(self.endpoint,), mode="client")
@@ -715,17 +723,20 @@ def open_local_hub(
     robot: str = DEFAULT_ROBOT,
     port: int | None = None,
     attempts: int = 5,
+    config_file: str | None = None,
 ) -> Iterator[LocalHub]:
     """Open a hub (router-mode session) on ``port``, or on a free port when None.
 
     With ``port`` None a port taken between :func:`free_tcp_port` and the
-    bind is retried with another, up to ``attempts`` times.
+    bind is retried with another, up to ``attempts`` times.  ``config_file``
+    (a Zenoh JSON5 file, e.g. the secure profile's ``router.json5``) supplies
+    every other setting; its mode and listen endpoints are replaced.
     """
     last_error: BusError | None = None
     for _ in range(attempts if port is None else 1):
         bus = LocalBus(free_tcp_port() if port is None else port, namespace, robot)
         try:
-            session = _open(bus.hub_options())
+            session = _open(bus.hub_options(config_file))
         except BusError as err:
             if "in use" not in str(err):
                 raise

@@ -27,6 +27,16 @@ the whole line.  A UTF-8 byte-order mark and CRLF line endings are accepted.
 
 Every problem with a file's content raises :class:`MapFormatError`, whose
 message is one line naming the file and, where it applies, the line.
+
+Size limits
+-----------
+A map holds at most :data:`MAX_MAP_CELLS` cells (4 000 000, e.g. 2000 × 2000:
+the largest map a :class:`~common.messages.MapMsg` carries, so every map antnav
+loads it can also serve and plan on), and a text file (map, YAML, ``.scen``)
+is at most :data:`MAX_MAP_FILE_BYTES`.  Both are checked before the cells are
+read (file size, MovingAI header, image size, rows so far), so a
+10 000 × 10 000 map fails at once with a one-line error instead of filling
+memory.  Only regular files are read (a FIFO or ``/dev/zero`` would never end).
 """
 
 from __future__ import annotations
@@ -34,6 +44,8 @@ from __future__ import annotations
 import math
 import os
 import re
+import stat
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -43,8 +55,13 @@ import yaml
 from PIL import Image
 
 from common.grid import GridError, OccupancyGrid
+from common.messages import MAX_MAP_CELLS, MIN_CELL_SIZE_M
 
 PathLike = str | os.PathLike[str]
+
+MAX_MAP_FILE_BYTES = 64 * 1024 * 1024
+"""Largest text file :func:`read_text_file` reads (a 2000 × 2000 grid written ``0, 1, ...``
+takes 12 MB)."""
 
 COMMENT_PREFIXES: tuple[str, ...] = ("//", ";")
 TEXT_FREE_CELLS = frozenset("0.")
@@ -99,11 +116,26 @@ def load_map(path: PathLike, cell_size_m: float | None = None) -> OccupancyGrid:
 
 
 def read_text_file(path: PathLike) -> str:
-    """A whole UTF-8 text file, or :class:`MapFormatError` (missing, directory, binary, empty)."""
+    """A whole UTF-8 text file, or :class:`MapFormatError` (missing, directory, not a regular
+    file, larger than :data:`MAX_MAP_FILE_BYTES`, binary, empty)."""
     try:
-        data = Path(path).read_bytes()
+        info = os.stat(path)
+        if stat.S_ISDIR(info.st_mode):
+            raise IsADirectoryError(21, "Is a directory")
+        if not stat.S_ISREG(info.st_mode):
+            raise MapFormatError(path, "cannot read file: not a regular file")
+        if info.st_size > MAX_MAP_FILE_BYTES:
+            raise MapFormatError(path, _file_too_large(info.st_size))
+        with open(path, "rb") as handle:
+            data = handle.read()
+    except MapFormatError:
+        raise
     except OSError as err:
         raise MapFormatError(path, f"cannot read file: {err.strerror or err}") from err
+    except ValueError as err:  # e.g. a NUL byte in the path
+        raise MapFormatError(path, f"cannot read file: {err}") from err
+    if len(data) > MAX_MAP_FILE_BYTES:  # grew since the stat
+        raise MapFormatError(path, _file_too_large(len(data)))
     if not data.strip():
         raise MapFormatError(path, "file is empty")
     if b"\x00" in data:
@@ -114,6 +146,20 @@ def read_text_file(path: PathLike) -> str:
         raise MapFormatError(
             path, f"not a UTF-8 text file (invalid byte at offset {err.start})"
         ) from err
+
+
+def _file_too_large(size: int) -> str:
+    return (
+        f"file of {size} bytes is larger than the {MAX_MAP_FILE_BYTES}-byte limit "
+        f"(maps hold at most {MAX_MAP_CELLS} cells)"
+    )
+
+
+def _too_many_cells(rows: int, cols: int) -> str:
+    return (
+        f"a {rows}×{cols} map has {rows * cols} cells, more than antnav's limit of "
+        f"{MAX_MAP_CELLS} (e.g. 2000×2000)"
+    )
 
 
 def _numbered_lines(text: str) -> list[tuple[int, str]]:
@@ -133,6 +179,10 @@ def parse_text_grid(text: str, source: str, cell_size_m: float = 1.0) -> Occupan
         if not content or content.startswith(COMMENT_PREFIXES):
             continue
         cells = _parse_text_row(line, source, number)
+        if (len(rows) + 1) * len(cells) > MAX_MAP_CELLS:
+            raise MapFormatError(
+                source, _too_many_cells(len(rows) + 1, len(cells)) + " at this row", number
+            )
         if not rows:
             first_row_line = number
         elif len(cells) != len(rows[0]):
@@ -286,6 +336,8 @@ def _finish_movingai_header(
         )
     height = _positive_header_int(values["height"], "height", source)
     width = _positive_header_int(values["width"], "width", source)
+    if height * width > MAX_MAP_CELLS:
+        raise MapFormatError(source, _too_many_cells(height, width), values["height"][1])
     return _MovingAIHeader(height, width, values["height"][1], first_row_index)
 
 
@@ -332,9 +384,16 @@ def read_ros_map_yaml(path: PathLike) -> RosMapParams:
     """Parse and check a map_server YAML file (keys as nav2's ``loadMapYaml``)."""
     doc = _load_yaml_mapping(path)
     origin = _origin(doc, path)
+    resolution = _positive_number(doc, "resolution", path)
+    if resolution < MIN_CELL_SIZE_M:
+        raise _field_error(
+            path,
+            "resolution",
+            f"{resolution!r} m is below the smallest cell, {MIN_CELL_SIZE_M:g} m",
+        )
     return RosMapParams(
         image=_image_path(doc, path),
-        resolution=_positive_number(doc, "resolution", path),
+        resolution=resolution,
         origin=origin,
         negate=_negate(doc, path),
         occupied_thresh=_fraction(doc, "occupied_thresh", path),
@@ -434,9 +493,21 @@ def _image_path(doc: dict[str, Any], path: PathLike) -> Path:
 def _read_image(params: RosMapParams, path: PathLike) -> tuple[np.ndarray, np.ndarray | None]:
     """``(rgb, alpha)``: shades 0..1 of shape (H, W, 3) and (H, W) (``None`` without alpha)."""
     try:
-        with Image.open(params.image) as img:
+        if not stat.S_ISREG(os.stat(params.image).st_mode):
+            raise _field_error(path, "image", f"'{params.image}' is not a regular file")
+        with warnings.catch_warnings():  # the size check below says it in one line
+            warnings.simplefilter("ignore", Image.DecompressionBombWarning)
+            img = Image.open(params.image)
+        with img:
+            width, height = img.size
+            if width * height > MAX_MAP_CELLS:
+                raise _field_error(
+                    path, "image", f"'{params.image}': {_too_many_cells(height, width)}"
+                )
             img.load()
             return _image_channels(img)
+    except MapFormatError:
+        raise
     except FileNotFoundError as err:
         raise _field_error(path, "image", f"image file '{params.image}' not found") from err
     except Exception as err:  # Pillow raises many types for corrupt files

@@ -17,6 +17,12 @@ Conventions:
   reads as "absent"); :func:`encode` therefore refuses them at the sender.
 - Cells are ``[row, col]`` pairs of the map grid (``common.grid``'s convention).
   Messages do not know the map, so an off-map cell is the consumer's to reject.
+- Values no map or robot can have are rejected on decode (and construction):
+  positions beyond ±:data:`MAX_COORDINATE_M`, speeds beyond :data:`MAX_SPEED_MPS`
+  / :data:`MAX_YAW_RATE_RPS`, angles beyond ±:data:`MAX_ANGLE_RAD`, a map
+  reaching beyond ±:data:`MAX_COORDINATE_M` or with cells under
+  :data:`MIN_CELL_SIZE_M`.  They are checked in
+  ``__post_init__``, so they are not part of the JSON Schema.
 - :func:`decode` raises one :class:`MessageError` with a one-line reason for
   anything that is not a valid message of the expected type.
 """
@@ -50,6 +56,23 @@ MAX_POSES = 100_000
 MAX_SAFE_INT = 2**53 - 1
 """Largest integer a JavaScript reader represents exactly."""
 
+MAX_COORDINATE_M = 1.0e7
+"""Largest ``|x|`` or ``|y|`` of a world position (10 000 km): every map a :class:`MapMsg`
+may carry lies inside, so a pose beyond it is off every map (e.g. ``x = 1e300``)."""
+
+MAX_SPEED_MPS = 1000.0
+"""Largest linear speed (robot, obstacle, command) a message may carry; the paper's robot
+drives at 1.5 m/s."""
+
+MAX_YAW_RATE_RPS = 1000.0
+"""Largest angular speed a message may carry (the paper's robot: 0.35 rad/s)."""
+
+MIN_CELL_SIZE_M = 1.0e-3
+"""Smallest cell a map may have (1 mm; ROS maps use 5 cm): below it, metres → cells overflow."""
+
+MAX_ANGLE_RAD = 1.0e6
+"""Largest ``|theta|``: headings are wrapped to [-π, π); this only refuses absurd ones."""
+
 _FLOAT_MAX = sys.float_info.max
 
 # --- constrained scalar types --------------------------------------------------
@@ -73,7 +96,7 @@ Algorithm = Literal["astar", "aco", "improved-aco", "improved-aco-paper"]
 PlanErrorCode = Literal[
     "bad_cell", "no_path", "bad_parameter", "bad_request", "too_large", "no_map"
 ]
-NavState = Literal["ready", "following", "braking", "replanning", "reached", "stuck"]
+NavState = Literal["ready", "following", "braking", "replanning", "recovering", "reached", "stuck"]
 """The navigator's statuses (``services.local_planner.navigator.NavStatus``), plus
 ``ready``: the local planner holds its first plan and waits for the mission's tick 0."""
 ClockMode = Literal["lockstep", "realtime"]
@@ -82,6 +105,27 @@ ServiceState = Literal["starting", "ready", "stopping"]
 
 class MessageError(ValueError):
     """A payload that is not a valid message of the expected type (one-line reason)."""
+
+
+def _require_within(value: float, limit: float, name: str, unit: str) -> None:
+    """ValueError (a validation error on decode) for a finite ``|value| > limit``.
+
+    Non-finite values are left to the field types (``Finite``), which :func:`encode`
+    and :func:`decode` check with their own message.
+    """
+    if math.isfinite(value) and abs(value) > limit:
+        raise ValueError(f"{name} = {value!r} {unit} is beyond ±{limit:g} {unit}")
+
+
+def _require_pose(x: float, y: float, theta: float) -> None:
+    _require_within(x, MAX_COORDINATE_M, "x", "m")
+    _require_within(y, MAX_COORDINATE_M, "y", "m")
+    _require_within(theta, MAX_ANGLE_RAD, "theta", "rad")
+
+
+def _require_velocity(v: float, w: float, v_name: str = "v", w_name: str = "w") -> None:
+    _require_within(v, MAX_SPEED_MPS, v_name, "m/s")
+    _require_within(w, MAX_YAW_RATE_RPS, w_name, "rad/s")
 
 
 # --- time ----------------------------------------------------------------------
@@ -170,6 +214,17 @@ class MapMsg(msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_only=Tr
         padding = expected * 8 - n_cells
         if padding and self.cells[-1] & ((1 << padding) - 1):
             raise ValueError("padding bits after the last cell must be zero")
+        if self.cell_size_m < MIN_CELL_SIZE_M:
+            raise ValueError(f"cell_size_m = {self.cell_size_m!r} is below {MIN_CELL_SIZE_M:g} m")
+        reach_m = max(abs(self.origin_x_m), abs(self.origin_y_m)) + (
+            max(self.rows, self.cols) * self.cell_size_m
+        )
+        if math.isfinite(reach_m) and reach_m > MAX_COORDINATE_M:
+            raise ValueError(
+                f"a {self.rows}×{self.cols} map of {self.cell_size_m:g} m cells at origin "
+                f"({self.origin_x_m:g}, {self.origin_y_m:g}) m reaches beyond "
+                f"±{MAX_COORDINATE_M:g} m"
+            )
 
 
 class MapUpdate(msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_only=True):
@@ -281,6 +336,10 @@ class Odometry(msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_only=
     v: Finite
     w: Finite
 
+    def __post_init__(self) -> None:
+        _require_pose(self.x, self.y, self.theta)
+        _require_velocity(self.v, self.w)
+
 
 class MovingObstacle(msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_only=True):
     """A moving obstacle: centre (m), velocity (m/s), shape.
@@ -295,6 +354,13 @@ class MovingObstacle(msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw
     vy: Finite
     shape: ObstacleShape
     size_m: NonNegative
+
+    def __post_init__(self) -> None:
+        _require_within(self.x, MAX_COORDINATE_M, "x", "m")
+        _require_within(self.y, MAX_COORDINATE_M, "y", "m")
+        _require_within(self.vx, MAX_SPEED_MPS, "vx", "m/s")
+        _require_within(self.vy, MAX_SPEED_MPS, "vy", "m/s")
+        _require_within(self.size_m, MAX_COORDINATE_M, "size_m", "m")
 
 
 class SensedObstaclesMsg(msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_only=True):
@@ -320,6 +386,9 @@ class VelocityCommand(msgspec.Struct, frozen=True, forbid_unknown_fields=True, k
     v_mps: Finite
     w_rps: Finite
 
+    def __post_init__(self) -> None:
+        _require_velocity(self.v_mps, self.w_rps, "v_mps", "w_rps")
+
 
 class LocalPlan(msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_only=True):
     """The chosen DWA trajectory as ``[x_m, y_m, theta_rad]`` poses, and how many samples
@@ -333,6 +402,10 @@ class LocalPlan(msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_only
     poses: Annotated[list[tuple[Finite, Finite, Finite]], msgspec.Meta(max_length=MAX_POSES)]
     admissible: Count
     samples: Count
+
+    def __post_init__(self) -> None:
+        for x, y, theta in self.poses:
+            _require_pose(x, y, theta)
 
 
 class NavigationStatus(msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_only=True):
@@ -383,6 +456,10 @@ class RobotState(msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_onl
     theta: Finite
     v: Finite
     w: Finite
+
+    def __post_init__(self) -> None:
+        _require_pose(self.x, self.y, self.theta)
+        _require_velocity(self.v, self.w)
 
 
 class GroundTruth(msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_only=True):
@@ -507,6 +584,8 @@ def decode(data: bytes | bytearray | memoryview, cls: type[M]) -> M:
         return _decoder(cls).decode(data)
     except (msgspec.DecodeError, msgspec.ValidationError) as err:
         raise MessageError(f"{name}: {_one_line(err)}") from None
+    except RecursionError:  # nesting deeper than the decoder follows
+        raise MessageError(f"{name}: JSON is nested too deeply") from None
 
 
 _FINITE_BOUNDS = (f"`float` >= {-_FLOAT_MAX!r}", f"`float` <= {_FLOAT_MAX!r}")
@@ -572,16 +651,19 @@ def map_to_msg(grid: OccupancyGrid, revision: int) -> MapMsg:
         raise MessageError(
             f"map of {grid.rows}×{grid.cols} cells exceeds the {MAX_MAP_CELLS}-cell limit"
         )
-    return MapMsg(
-        revision=revision,
-        rows=grid.rows,
-        cols=grid.cols,
-        cell_size_m=float(grid.cell_size_m),
-        origin_x_m=float(grid.origin_xy_m[0]),
-        origin_y_m=float(grid.origin_xy_m[1]),
-        cells=np.packbits(grid.blocked.ravel(), bitorder="big").tobytes(),
-        source=grid.source[-256:],
-    )
+    try:
+        return MapMsg(
+            revision=revision,
+            rows=grid.rows,
+            cols=grid.cols,
+            cell_size_m=float(grid.cell_size_m),
+            origin_x_m=float(grid.origin_xy_m[0]),
+            origin_y_m=float(grid.origin_xy_m[1]),
+            cells=np.packbits(grid.blocked.ravel(), bitorder="big").tobytes(),
+            source=grid.source[-256:],
+        )
+    except ValueError as err:  # the map reaches beyond MAX_COORDINATE_M
+        raise MessageError(f"{MapMsg.SCHEMA}: {_one_line(err)}") from None
 
 
 def msg_to_grid(msg: MapMsg) -> OccupancyGrid:
@@ -654,9 +736,14 @@ def msg_to_sensed(msg: SensedObstaclesMsg) -> SensedObstacles:
 
 
 __all__ = [
+    "MAX_ANGLE_RAD",
+    "MAX_COORDINATE_M",
     "MAX_MAP_CELLS",
     "MAX_PAYLOAD_BYTES",
+    "MAX_SPEED_MPS",
+    "MAX_YAW_RATE_RPS",
     "MESSAGE_TYPES",
+    "MIN_CELL_SIZE_M",
     "ClockTick",
     "GlobalPath",
     "GroundTruth",

@@ -46,12 +46,23 @@ Example::
     phase_s = 0.0
 
 Cells are zero-based ``(row, col)``, row 0 = the first line of the map.
+
+Beyond the types, :func:`validate_scenario` refuses what would make a run
+endless or its numbers meaningless: more than :data:`MAX_TICKS` control ticks
+(``time_limit_s / control_period_s``), a control period above
+:data:`MAX_CONTROL_PERIOD_S`, robot limits above :data:`MAX_ROBOT_LIMIT`,
+obstacle speeds, sizes, routes, phases or headings beyond the bounds messages
+carry (:mod:`common.messages`), and a map reaching beyond
+``±MAX_COORDINATE_M``.  The map itself holds at most
+:data:`common.map_formats.MAX_MAP_CELLS` cells.
 """
 
 from __future__ import annotations
 
 import math
+import os
 import re
+import stat
 import tomllib
 from collections.abc import Sequence
 from pathlib import Path
@@ -61,7 +72,8 @@ import msgspec
 import numpy as np
 
 from common.grid import Cell, OccupancyGrid
-from common.map_formats import MapFormatError, load_map, parse_text_grid
+from common.map_formats import MAX_MAP_FILE_BYTES, MapFormatError, load_map, parse_text_grid
+from common.messages import MAX_ANGLE_RAD, MAX_COORDINATE_M, MAX_SPEED_MPS, MIN_CELL_SIZE_M
 from common.robot import CONTROL_PERIOD_S, Pose, RobotLimits
 from sim.collision import footprint_hits_grid
 from sim.routes import MovingObstacle
@@ -69,6 +81,18 @@ from sim.world import DEFAULT_DETECTION_RADIUS_M, TimedCells, World
 
 SCENARIO_DIR = Path(__file__).parent / "scenarios"
 """Where the shipped scenario files live."""
+
+MAX_TICKS = 100_000
+"""Most control ticks a scenario may last (``time_limit_s / control_period_s``): 10 000 s at
+the default 10 Hz.  A run is bounded, however long the stated limit."""
+MAX_CONTROL_PERIOD_S = 1.0
+"""Longest control period: a robot commanded once a second is already barely controlled."""
+MAX_ROBOT_LIMIT = 1000.0
+"""Largest value of any ``[robot]`` limit (m/s, rad/s, m/s², rad/s², m): far beyond a ground
+robot (the paper's drives at 1.5 m/s), small enough that no simulated number overflows."""
+
+MAX_SEED = 2**31 - 1
+"""Largest ``seed``: the planners' seed plus one per replan stays exact in every message."""
 
 PositiveFloat = Annotated[float, msgspec.Meta(gt=0)]
 NonNegativeFloat = Annotated[float, msgspec.Meta(ge=0)]
@@ -174,7 +198,7 @@ class Scenario(msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_only=
     control_period_s: PositiveFloat = CONTROL_PERIOD_S
     added_cells: list[AddedCellsSpec] = []
     moving_obstacles: list[MovingObstacleSpec] = []
-    seed: Annotated[int, msgspec.Meta(ge=0)] = 0
+    seed: Annotated[int, msgspec.Meta(ge=0, le=MAX_SEED)] = 0
 
     def with_overrides(self, **changes: Any) -> Scenario:
         """A copy with top-level fields replaced (``msgspec.structs.replace``); not re-validated."""
@@ -201,9 +225,30 @@ def load_scenario(path: str | Path) -> Scenario:
     path = Path(path)
     source = str(path)
     try:
-        text = path.read_text(encoding="utf-8")
+        info = os.stat(path)
+        if stat.S_ISDIR(info.st_mode):
+            raise IsADirectoryError(21, "Is a directory")
+        if not stat.S_ISREG(info.st_mode):  # a FIFO would block, /dev/zero never end
+            raise ScenarioError(source, "<file>", source, "cannot read: not a regular file")
+        if info.st_size > MAX_MAP_FILE_BYTES:
+            raise ScenarioError(
+                source,
+                "<file>",
+                source,
+                f"file of {info.st_size} bytes is larger than the {MAX_MAP_FILE_BYTES}-byte limit",
+            )
+        data = path.read_bytes()
     except OSError as err:
-        raise ScenarioError(source, "<file>", str(path), f"cannot read: {err.strerror}") from err
+        raise ScenarioError(source, "<file>", source, f"cannot read: {err.strerror}") from err
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as err:
+        raise ScenarioError(
+            source,
+            "<file>",
+            _MISSING,
+            f"not a UTF-8 text file (invalid byte at offset {err.start})",
+        ) from err
     return parse_scenario(text, source=source, base_dir=path.parent)
 
 
@@ -293,9 +338,19 @@ def validate_scenario(
 ) -> None:
     """Checks the types cannot express: map choice, cells on the map and free, routes, limits."""
     _validate_robot(scenario.robot, source)
+    _validate_timing(scenario, source)
     grid = grid if grid is not None else scenario_grid(scenario, source=source)
+    _validate_extent(grid, scenario, source)
     radius_m = scenario.robot.radius_m
     start = scenario.start
+    _require_within(start.theta_rad, MAX_ANGLE_RAD, "start.theta_rad", source)
+    if scenario.detection_radius_m > MAX_COORDINATE_M:
+        raise ScenarioError(
+            source,
+            "detection_radius_m",
+            scenario.detection_radius_m,
+            f"must be <= {MAX_COORDINATE_M:g} m",
+        )
     if start.cell is not None:
         if start.x is not None or start.y is not None:
             raise ScenarioError(
@@ -332,9 +387,17 @@ def validate_scenario(
             raise ScenarioError(
                 source, prefix, given, "give exactly one of `route` or `route_cells`"
             )
+        _require_within(obstacle.speed_mps, MAX_SPEED_MPS, f"{prefix}.speed_mps", source)
+        _require_within(obstacle.size_m, MAX_COORDINATE_M, f"{prefix}.size_m", source)
+        _require_within(
+            obstacle.phase_s, MAX_TICKS * MAX_CONTROL_PERIOD_S, f"{prefix}.phase_s", source
+        )
         name = "route" if obstacle.route is not None else "route_cells"
         waypoints = obstacle.route if obstacle.route is not None else obstacle.route_cells
         assert waypoints is not None
+        for j, point in enumerate(obstacle.route or []):
+            for axis, value in zip("xy", point, strict=True):
+                _require_within(value, MAX_COORDINATE_M, f"{prefix}.route[{j}].{axis}", source)
         if len(waypoints) < 2:
             raise ScenarioError(
                 source, f"{prefix}.{name}", waypoints, "a route needs at least 2 waypoints"
@@ -360,6 +423,15 @@ def _validate_robot(robot: RobotLimits, source: str) -> None:
         value = getattr(robot, name)
         if value < 0:
             raise ScenarioError(source, f"robot.{name}", value, "must be >= 0")
+        if value > MAX_ROBOT_LIMIT:
+            raise ScenarioError(source, f"robot.{name}", value, f"must be <= {MAX_ROBOT_LIMIT:g}")
+    if abs(robot.min_speed_mps) > MAX_ROBOT_LIMIT:
+        raise ScenarioError(
+            source,
+            "robot.min_speed_mps",
+            robot.min_speed_mps,
+            f"must be within ±{MAX_ROBOT_LIMIT:g}",
+        )
     if robot.min_speed_mps > robot.max_speed_mps:
         raise ScenarioError(
             source,
@@ -367,6 +439,47 @@ def _validate_robot(robot: RobotLimits, source: str) -> None:
             robot.min_speed_mps,
             f"must be <= robot.max_speed_mps ({robot.max_speed_mps})",
         )
+
+
+def _validate_timing(scenario: Scenario, source: str) -> None:
+    period_s = scenario.control_period_s
+    if period_s > MAX_CONTROL_PERIOD_S:
+        raise ScenarioError(
+            source, "control_period_s", period_s, f"must be <= {MAX_CONTROL_PERIOD_S:g} s"
+        )
+    ticks = scenario.time_limit_s / period_s
+    if ticks > MAX_TICKS:
+        raise ScenarioError(
+            source,
+            "time_limit_s",
+            scenario.time_limit_s,
+            f"is {ticks:.3g} control ticks of {period_s:g} s; a scenario lasts at most "
+            f"{MAX_TICKS} ticks",
+        )
+
+
+def _validate_extent(grid: OccupancyGrid, scenario: Scenario, source: str) -> None:
+    """The map must fit inside the coordinates messages carry (``±MAX_COORDINATE_M``), with
+    cells no smaller than :data:`~common.messages.MIN_CELL_SIZE_M`."""
+    if grid.cell_size_m < MIN_CELL_SIZE_M:
+        raise ScenarioError(
+            source, "map.cell_size_m", grid.cell_size_m, f"must be >= {MIN_CELL_SIZE_M:g} m"
+        )
+    reach_m = max(abs(grid.origin_xy_m[0]), abs(grid.origin_xy_m[1])) + (
+        max(grid.rows, grid.cols) * grid.cell_size_m
+    )
+    if reach_m > MAX_COORDINATE_M:
+        raise ScenarioError(
+            source,
+            "map.cell_size_m",
+            scenario.map.cell_size_m if scenario.map.cell_size_m is not None else grid.cell_size_m,
+            f"a {grid.rows}×{grid.cols} map of these cells reaches beyond ±{MAX_COORDINATE_M:g} m",
+        )
+
+
+def _require_within(value: float, limit: float, field: str, source: str) -> None:
+    if abs(value) > limit:
+        raise ScenarioError(source, field, value, f"must be within ±{limit:g}")
 
 
 def _require_on_map(grid: OccupancyGrid, cell: Cell, field: str, source: str) -> None:

@@ -17,8 +17,9 @@ from typing import Literal
 import numpy as np
 
 from common.grid import Cell, GridError, OccupancyGrid
+from common.messages import MAX_MAP_CELLS
 from common.paths import path_length, prune_path, turning_points
-from services.global_planner.aco import ACOResult, plan_aco
+from services.global_planner.aco import MAX_ACO_CELLS, MAX_ACO_PATH_ENTRIES, ACOResult, plan_aco
 from services.global_planner.aco import warm_up as warm_up_aco
 from services.global_planner.aco_params import ACOParams
 from services.global_planner.astar import astar
@@ -27,8 +28,58 @@ Algorithm = Literal["astar", "aco", "improved-aco", "improved-aco-paper"]
 ALGORITHMS: tuple[str, ...] = ("astar", "aco", "improved-aco", "improved-aco-paper")
 
 
+MAX_PLAN_CELLS = MAX_MAP_CELLS
+"""Largest map :func:`plan` plans on (4 000 000 cells, e.g. 2000 × 2000: the largest map
+files load and messages carry).  A bigger map built in code is refused before A*
+allocates its per-cell arrays."""
+MAX_ITERATIONS = 10_000
+"""Largest ACO ``iterations`` (the paper uses 100)."""
+MAX_ANTS = 10_000
+"""Largest ACO ``ants`` (the paper uses 50)."""
+MAX_ANT_WALKS = 1_000_000
+"""Largest ``iterations × ants`` (200 × the paper's 100 × 50): about 6 s on the 20×20 map."""
+
+
 class NoPathError(Exception):
     """No route joins start and goal on this map (exit status 3)."""
+
+
+class PlanTooLargeError(ValueError):
+    """A plan beyond the planner's limits: a map over :data:`MAX_PLAN_CELLS` cells, or an
+    ACO colony over :data:`MAX_ITERATIONS`, :data:`MAX_ANTS`, :data:`MAX_ANT_WALKS` or
+    ACO's memory limits.  Refused before any work, so no plan runs for hours."""
+
+
+def check_budget(grid: OccupancyGrid, algorithm: str, params: ACOParams | None) -> None:
+    """Raise :class:`PlanTooLargeError` for a plan beyond the limits above."""
+    cells = grid.rows * grid.cols
+    if cells > MAX_PLAN_CELLS:
+        raise PlanTooLargeError(
+            f"a {grid.rows}×{grid.cols} map ({cells} cells) is too large to plan on "
+            f"(limit {MAX_PLAN_CELLS} cells)"
+        )
+    if algorithm == "astar" or params is None:
+        return
+    for name, value, limit in (
+        ("iterations", params.iterations, MAX_ITERATIONS),
+        ("ants", params.ants, MAX_ANTS),
+    ):
+        if value > limit:
+            raise PlanTooLargeError(f"{name}={value} exceeds the limit of {limit}")
+    if params.iterations * params.ants > MAX_ANT_WALKS:
+        raise PlanTooLargeError(
+            f"iterations × ants = {params.iterations} × {params.ants} exceeds the limit of "
+            f"{MAX_ANT_WALKS}"
+        )
+    if cells > MAX_ACO_CELLS:
+        raise PlanTooLargeError(
+            f"a {grid.rows}×{grid.cols} map exceeds ACO's {MAX_ACO_CELLS} cells"
+        )
+    if params.ants * cells > MAX_ACO_PATH_ENTRIES:
+        raise PlanTooLargeError(
+            f"{params.ants} ants on {grid.rows}×{grid.cols} cells need too much memory "
+            f"(ants × cells limit {MAX_ACO_PATH_ENTRIES})"
+        )
 
 
 @dataclass(frozen=True)
@@ -84,12 +135,18 @@ def plan(
     """Plan from ``start`` to ``goal``.
 
     Raises :class:`GridError` for a start/goal off the map or blocked,
+    :class:`PlanTooLargeError` for a plan beyond the limits (:func:`check_budget`),
     :class:`ValueError` for bad parameters, :class:`NoPathError` when the goal
     is unreachable.  ``runtime_s`` is planning time only (no JIT compile:
     call :func:`warm_up` once per process first).
     """
     if algorithm not in ALGORITHMS:
         raise ValueError(f"unknown algorithm {algorithm!r}; choose one of {', '.join(ALGORITHMS)}")
+    if algorithm != "astar":
+        aco_params = aco_params or params_for(algorithm)
+        aco_params.validate()
+    check_budget(grid, algorithm, aco_params)
+    start, goal = _as_cell(start, "start"), _as_cell(goal, "goal")
     grid.require_free(start, "start")
     grid.require_free(goal, "goal")
     began = time.perf_counter()
@@ -101,7 +158,8 @@ def plan(
         # start == goal: the one-cell path is the answer; no ant has a length to divide by.
         convergence = None if algorithm == "astar" else 1
         return _result(grid, algorithm, seed_path, convergence, [], [], astar_s)
-    params = aco_params or params_for(algorithm)
+    assert aco_params is not None
+    params = aco_params
     if params.allow_corner_cutting != allow_corner_cutting:
         params = _replace(params, allow_corner_cutting=allow_corner_cutting)
     aco: ACOResult = plan_aco(grid, start, goal, params, seed, seed_path)
@@ -115,6 +173,17 @@ def plan(
         aco.arrived_per_iteration,
         runtime_s,
     )
+
+
+def _as_cell(cell: object, role: str) -> Cell:
+    """``cell`` as a ``(row, col)`` tuple of ints; :class:`GridError` naming ``role`` if not."""
+    if (
+        isinstance(cell, tuple | list)
+        and len(cell) == 2
+        and all(isinstance(v, int | np.integer) and not isinstance(v, bool) for v in cell)
+    ):
+        return (int(cell[0]), int(cell[1]))
+    raise GridError(f"{role} cell must be a (row, col) pair of integers, got {cell!r}"[:300])
 
 
 def _replace(params: ACOParams, **changes: object) -> ACOParams:
@@ -157,9 +226,15 @@ def warm_up() -> None:
 
 __all__ = [
     "ALGORITHMS",
+    "MAX_ANTS",
+    "MAX_ANT_WALKS",
+    "MAX_ITERATIONS",
+    "MAX_PLAN_CELLS",
     "GridError",
     "NoPathError",
     "PlanResult",
+    "PlanTooLargeError",
+    "check_budget",
     "params_for",
     "plan",
     "warm_up",

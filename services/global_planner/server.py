@@ -33,6 +33,7 @@ import zenoh
 from common.bus import BusCounters, TypedSubscriber
 from common.grid import GridError, OccupancyGrid
 from common.messages import (
+    MAX_PAYLOAD_BYTES,
     GlobalPath,
     MapMsg,
     MapUpdate,
@@ -48,17 +49,16 @@ from common.messages import (
     plan_result_to_msg,
 )
 from common.topics import Topics
-from services.global_planner.aco import MAX_ACO_CELLS, MAX_ACO_PATH_ENTRIES
-from services.global_planner.planner import NoPathError, params_for, plan
+from services.global_planner.planner import (
+    NoPathError,
+    PlanTooLargeError,
+    check_budget,
+    params_for,
+    plan,
+)
 
 log = logging.getLogger("antnav.global_planner")
 
-MAX_ITERATIONS = 10_000
-"""Largest ``iterations`` a request may ask for (the paper uses 100)."""
-MAX_ANTS = 10_000
-"""Largest ``ants`` a request may ask for (the paper uses 50)."""
-MAX_ANT_WALKS = 1_000_000
-"""Largest ``iterations × ants`` (200 × the paper's 100 × 50): about 6 s on the 20×20 map."""
 MAX_MESSAGE_CHARS = 4096
 """PlanError.message's limit."""
 MAP_QUERY_TIMEOUT_S = 2.0
@@ -227,52 +227,44 @@ class MapFollower:
 # --- requests ---------------------------------------------------------------------
 
 
+class _RequestIdOnly(msgspec.Struct):
+    """Just the ``request_id`` of a JSON object (every other field skipped, not built)."""
+
+    request_id: str = ""
+
+
+_request_id_decoder = msgspec.json.Decoder(_RequestIdOnly)
+
+
 def _request_id_of(payload: bytes) -> str:
     """The ``request_id`` of a payload that is not a valid PlanRequest, if it has a usable one."""
+    if len(payload) > MAX_PAYLOAD_BYTES:
+        return ""  # not parsed at all: decode refused it for its size
     try:
-        data = msgspec.json.decode(payload)
-    except (msgspec.DecodeError, RecursionError):
+        value = _request_id_decoder.decode(payload).request_id
+    except (msgspec.DecodeError, msgspec.ValidationError, RecursionError):
         return ""
-    if isinstance(data, dict):
-        value = data.get("request_id")
-        if isinstance(value, str) and len(value) <= 128:
-            return value
-    return ""
+    return value if len(value) <= 128 else ""
 
 
 def check_limits(request: PlanRequest, grid: OccupancyGrid) -> None:
-    """Raise :class:`RequestError` for ``iterations`` / ``ants`` out of range or too costly."""
-    for name, value, limit in (
-        ("iterations", request.iterations, MAX_ITERATIONS),
-        ("ants", request.ants, MAX_ANTS),
-    ):
-        if value is None:
-            continue
-        if value < 1:
+    """Raise :class:`RequestError` for ``iterations`` / ``ants`` out of range (``bad_parameter``)
+    or beyond the planner's budget (``too_large``, :func:`~planner.check_budget`)."""
+    for name, value in (("iterations", request.iterations), ("ants", request.ants)):
+        if value is not None and value < 1:
             raise RequestError("bad_parameter", f"{name}={value} must be at least 1")
-        if value > limit:
-            raise RequestError("too_large", f"{name}={value} exceeds the limit of {limit}")
-    if request.algorithm == "astar":
-        return
-    defaults = params_for(request.algorithm)
-    iterations = defaults.iterations if request.iterations is None else request.iterations
-    ants = defaults.ants if request.ants is None else request.ants
-    if iterations * ants > MAX_ANT_WALKS:
-        raise RequestError(
-            "too_large",
-            f"iterations × ants = {iterations} × {ants} exceeds the limit of {MAX_ANT_WALKS}",
-        )
-    cells = grid.rows * grid.cols
-    if cells > MAX_ACO_CELLS:
-        raise RequestError(
-            "too_large", f"a {grid.rows}×{grid.cols} map exceeds ACO's {MAX_ACO_CELLS} cells"
-        )
-    if ants * cells > MAX_ACO_PATH_ENTRIES:
-        raise RequestError(
-            "too_large",
-            f"{ants} ants on {grid.rows}×{grid.cols} cells need too much memory "
-            f"(ants × cells limit {MAX_ACO_PATH_ENTRIES})",
-        )
+    params = None
+    if request.algorithm != "astar":
+        overrides = {
+            name: value
+            for name, value in (("iterations", request.iterations), ("ants", request.ants))
+            if value is not None
+        }
+        params = params_for(request.algorithm, **overrides)
+    try:
+        check_budget(grid, request.algorithm, params)
+    except PlanTooLargeError as err:
+        raise RequestError("too_large", str(err)) from None
 
 
 def planning_grid(request: PlanRequest, grid: OccupancyGrid) -> OccupancyGrid:
@@ -382,6 +374,8 @@ class PlannerServer:
                 raise RequestError("no_path", f"{err} (map revision {held.revision})") from None
             except GridError as err:
                 raise RequestError("bad_cell", str(err)) from None
+            except PlanTooLargeError as err:
+                raise RequestError("too_large", str(err)) from None
             except (MemoryError, OverflowError) as err:
                 raise RequestError("too_large", f"the request is too large: {err}") from None
             except ValueError as err:
@@ -404,7 +398,8 @@ class PlannerServer:
 
     def _error(self, request_id: str, code: PlanErrorCode, message: str) -> PlanError:
         self._count(f"plan_errors:{code}")
-        return PlanError(request_id=request_id[:128], code=code, message=message)
+        text = " ".join(message.split())[:MAX_MESSAGE_CHARS]  # one line that always encodes
+        return PlanError(request_id=request_id[:128], code=code, message=text)
 
     def _count(self, name: str) -> None:
         with self._stats_lock:

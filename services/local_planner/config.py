@@ -78,6 +78,16 @@ inert, when nothing moves nearby).  Without it the DWA sees an oncoming
 obstacle only once every sampled arc collides within 3 s — too late for a
 robot that accelerates at 0.2 m/s² and turns at 0.35 rad/s to step aside."""
 
+TURN_BACK_HORIZON_S = 3.0
+"""Open point (how moving obstacles are predicted), for the passive-safety test
+only: besides going on at its observed velocity, each obstacle may turn back
+now (a back-and-forth route ends), and that second prediction is held for 3 s.
+A robot may then not come to rest in an obstacle's lane right behind it.
+Measured on 40 random scenarios on the 20×20 map (1–3 obstacles on short
+back-and-forth routes across the path): the traditional DWA's collisions went
+from 1 to 0 at the same success rate; 9 s (the whole braking plan) made lanes
+uncrossable from a standstill (6 more runs stuck)."""
+
 PREDICTION_GROWTH_HORIZON_S = 1.0
 """Open point: how moving obstacles are predicted.  The paper's constant
 velocity, made conservative: each obstacle is also grown by its speed ×
@@ -123,6 +133,7 @@ class DWAConfig(msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_only
     safety_margin_m: float = SAFETY_MARGIN_M
     prediction_growth_horizon_s: float = PREDICTION_GROWTH_HORIZON_S
     rest_threat_horizon_s: float = REST_THREAT_HORIZON_S
+    turn_back_horizon_s: float = TURN_BACK_HORIZON_S
     global_path_lookahead_m: float = 4.5
     """δ_g considers the global-path nodes ahead of the robot up to this far along
     the path (v_max × window = 1.5 m/s × 3 s): a trajectory end is never pulled

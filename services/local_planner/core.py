@@ -39,7 +39,8 @@ Mission phases (``phase``):
     ``extra_blocked = sorted(navigator.sensed_cells)`` and ``seed + replans``;
     the reply is adopted with ``set_global_path(path, t_k, pose)``.  A failed
     replan keeps the robot braking (``Navigator`` itself brakes while it waits)
-    and is asked again on the next tick; ``no_path`` ends the mission as
+    and is asked again on a later tick (the next one, unless the service backs
+    off with :meth:`~LocalPlannerCore.defer_replan`); ``no_path`` ends the mission as
     ``navigate`` does (status ``stuck``, its reason).  An odometry of tick 0
     starts a new mission; one of a tick already answered is ignored.
 ``done``
@@ -115,6 +116,8 @@ class LocalPlannerSettings:
     seed: int = 0
     control_period_s: float = CONTROL_PERIOD_S
     robot: str = "robot"
+    detection_radius_m: float | None = None
+    """The robot's sensor range (caps the speed, see ``sensing_speed_limit_mps``)."""
 
     @classmethod
     def from_scenario(
@@ -138,6 +141,7 @@ class LocalPlannerSettings:
             seed=scenario.seed if seed is None else seed,
             control_period_s=scenario.control_period_s,
             robot=robot,
+            detection_radius_m=scenario.detection_radius_m,
         )
 
     def dwa_config(self) -> DWAConfig:
@@ -186,6 +190,8 @@ class LocalPlannerCore:
         recording's); otherwise missions count up from ``first_mission``."""
         self.navigator: Navigator | None = None
         self.plan_failures = 0
+        self.odometry_rejected = 0
+        """Odometry off the mission's map (see :meth:`accepts_odometry`)."""
         self._clock = clock
         self._config = settings.dwa_config()
         self._sensed: dict[int, SensedObstaclesMsg] = {}
@@ -205,6 +211,7 @@ class LocalPlannerCore:
         self._compute_ms: float | None = None
         self._status_override: tuple[str, str] | None = None
         self._plan_error = ""
+        self._last_plan_error = ""
 
     # --- inputs ------------------------------------------------------------------
 
@@ -249,9 +256,21 @@ class LocalPlannerCore:
 
     # --- odometry --------------------------------------------------------------------
 
+    def accepts_odometry(self, msg: Odometry) -> bool:
+        """Whether ``msg`` can be this mission's robot: once a mission has its first plan,
+        a pose off its map cannot (the simulator ends a mission at the map's edge), so
+        such an odometry is garbage and must neither be answered nor count as a tick."""
+        if self.phase not in ("ready", "running", "done") or self.navigator is None:
+            return True
+        grid = self.navigator.static_grid
+        return grid.contains(grid.xy_to_cell(msg.x, msg.y))
+
     def on_odometry(self, msg: Odometry) -> OdometryDecision:
         """Handle the odometry of tick ``msg.tick``; see the module docstring."""
         self._clear_tick()
+        if not self.accepts_odometry(msg):
+            self.odometry_rejected += 1
+            return OdometryDecision(None, None)
         if msg.tick == 0 and self.phase in ("planning", "running", "done"):
             self.reset(keep_sensed=True)  # a new tick 0: a new mission
         if self.phase in ("idle", "planning"):
@@ -304,8 +323,9 @@ class LocalPlannerCore:
             self.next_mission = None
             self._requests = 0
             self.navigator = Navigator(
-                self.grid, self.settings.goal, self.settings.limits, self._config
-            )
+                self.grid, self.settings.goal, self.settings.limits, self._config,
+                self.settings.detection_radius_m,
+            )  # fmt: skip
             self._plan_id = ""
             self._final = None
             self._last_tick = None
@@ -352,6 +372,24 @@ class LocalPlannerCore:
         """The request whose answer ``on_plan`` waits for."""
         return self._pending
 
+    @property
+    def pending_is_replan(self) -> bool:
+        """Whether :attr:`pending_request` is a replan (not a mission's first plan)."""
+        return self._pending is not None and self._pending_kind == "replan"
+
+    def defer_replan(self) -> None:
+        """Do not ask the pending replan now: it stays wanted, and the next odometry
+        makes a new request (the robot keeps braking meanwhile).
+
+        What the service does while it backs off after a failed replan.  The tick's
+        command is the one :meth:`on_odometry` made, as if the request had gone
+        unanswered, so a replay (which answers it with None) makes the same commands.
+        """
+        if not self.pending_is_replan:
+            return
+        self._pending, self._pending_kind = None, None
+        self._plan_error = f"{self._last_plan_error}; waiting to ask again"
+
     def on_plan(self, reply: PlanReply) -> bool:
         """The answer to :attr:`pending_request`; True when its path was adopted.
 
@@ -392,6 +430,7 @@ class LocalPlannerCore:
             self._plan_error = f"{reply.code}: {reply.message}"
         else:
             self._plan_error = "no answer from the global planner"
+        self._last_plan_error = self._plan_error
         if kind == "replan" and isinstance(reply, PlanError) and reply.code == "no_path":
             self._status_override = ("stuck", NO_PATH_REASON)  # navigate ends here too
             self.phase = "done"

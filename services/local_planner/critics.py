@@ -95,22 +95,28 @@ def moving_way_critic(
     horizon_s: float,
     cap_m: float,
 ) -> np.ndarray:
-    """Distance from each trajectory end to the way a moving obstacle may sweep.
+    """Distance from each trajectory end to the way a moving obstacle will sweep.
 
     The way of each packed obstacle (x, y, vx, vy, shape, size) is the segment
-    of its line of motion it covers within ``window_s + horizon_s`` going
-    forward *or back* (a route that ends makes it reverse: the paper's
-    obstacles go back and forth).  The score is the distance to that segment
-    less the obstacle's size (squares by their circumscribed disc), capped at
+    of its line of motion ahead of it that it covers within
+    ``window_s + horizon_s``.  The score is the distance to that segment less
+    the obstacle's size (squares by their circumscribed disc), capped at
     ``cap_m``: higher is better (off the obstacle's way).  Beyond the paper
     (see ``config.MOVING_WAY_WEIGHT``).
+
+    Decision: only the way *ahead*.  Counting the way behind too (an obstacle
+    on a back-and-forth route comes back) kept the traditional DWA waiting at
+    the edge of the square's lane on the 20×20 map for the whole run in 6 of
+    30 phases, since the lane is never clear both ways; crossing behind an
+    obstacle is left to the passive-safety test, which sees a reversal the
+    period it happens.
     """
     gap_m = np.full(end_x_m.shape[0], cap_m)
-    for x, y, vx, vy, shape, size in np.asarray(moving).reshape(-1, 6):
+    for x, y, vx, vy, shape, size, *_ in np.asarray(moving).reshape(len(moving), -1):
         radius = size if shape == 0.0 else size * np.sqrt(2.0)
         reach_s = window_s + horizon_s
-        ax, ay = x - vx * reach_s, y - vy * reach_s
-        dx, dy = 2.0 * vx * reach_s, 2.0 * vy * reach_s
+        ax, ay = x, y
+        dx, dy = vx * reach_s, vy * reach_s
         length_sq = dx * dx + dy * dy
         if length_sq <= 0.0:
             continue  # a standing obstacle has no way; the clearance term sees it

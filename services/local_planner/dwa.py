@@ -30,7 +30,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -72,6 +72,13 @@ the window plus ``rest_threat_horizon_s``).  When no command is, and braking
 now would be hit too (the obstacle drives into the robot), braking is no
 escape: the robot takes the sample whose braking plan is touched latest —
 it moves out of the obstacle's way — with the most room; otherwise it brakes."""
+
+ESCAPE_V_SAMPLES = 7
+ESCAPE_W_SAMPLES = 9
+ESCAPE_HOLDS_S = (1.0, 2.0, 3.0)
+"""The escape search (see :meth:`DWAPlanner._escape_plans`): 7 × 9 target
+velocities over the whole (v, w) range, each held 1, 2 or 3 s: 189 plans,
+only evaluated when nothing in the window is safe."""
 
 TERM_NAMES = (
     "heading", "clearance", "velocity", "target_distance", "global_path", "moving_way",
@@ -115,6 +122,21 @@ class DWAResult:
     evasive: bool = False
     """True when no trajectory was free over the window but stopping would be
     hit by a moving obstacle, so the command is the best evasion instead."""
+    threatened: bool = False
+    """True when braking right after this command would be run into by a
+    moving obstacle (the command is not passively safe)."""
+    continued: bool = False
+    """True when the command follows a remembered or searched braking plan
+    rather than a window sample (see :meth:`DWAPlanner._commit` and
+    :meth:`DWAPlanner._escape_plans`)."""
+
+
+def _toward(value: float, target: float, up_step: float, down_step: float) -> float:
+    """``value`` one period toward ``target`` (``up_step`` away from zero, else ``down_step``)."""
+    step = up_step if abs(target) > abs(value) else down_step
+    if abs(target - value) <= step:
+        return target
+    return value + math.copysign(step, target - value)
 
 
 def initial_heading(
@@ -222,6 +244,9 @@ class DWAPlanner:
         self._rollout_fn = rollout_fn
         self._field_grid: OccupancyGrid | None = None
         self._field: ClearanceField | None = None
+        self._commitment: tuple[float, float, int] | None = None
+        """(v, w, hold steps left) of the last passively safe braking plan."""
+        self._pending_plan: tuple[float, float, int] | None = None
 
     def clearance_field(self, grid: OccupancyGrid) -> ClearanceField:
         """The (cached) clearance field of ``grid``."""
@@ -265,7 +290,143 @@ class DWAPlanner:
         ``max_speed_mps`` drops the samples faster than it (never the window's
         slowest speed): 0 turns the robot toward the target while braking,
         then in place (the navigator's rotate-in-place, see its docstring).
+        Safety outranks the cap: when every capped command leaves the robot in
+        a moving obstacle's way and an uncapped one does not, the cap is lifted.
         """
+        args = (pose, known_blocked_grid, moving, target_xy, path_nodes_xy, goal_xy)
+        result = self._command(*args, max_speed_mps)
+        if max_speed_mps is not None and result.threatened:
+            uncapped = self._command(*args, None)
+            if not uncapped.threatened:
+                result = uncapped
+        if result.threatened or not result.admissible:
+            field = self.clearance_field(known_blocked_grid)
+            packed = pack_moving(moving)
+            collision_m = self.collision_distance_m(pose_clearance_m(field, packed, pose.x, pose.y))
+            plans = [self._commitment] if self._commitment is not None else []
+            if result.threatened:
+                plans += self._escape_plans()
+            contact = self._plan_contacts(pose, field, packed, collision_m, plans)
+            if contact.size:
+                best = int(np.argmax(contact))  # the first never-touched plan, else the latest
+                fallback = self._plan_contact_s(
+                    pose, field, packed, np.array([result.v_mps]), np.array([result.w_rps]),
+                    collision_m, hold_steps=0 if not result.admissible else None, ramp=True,
+                )[0]  # fmt: skip
+                # a never-touched plan always beats braking; a merely later contact
+                # only when a moving obstacle is the threat (a wall is not outrun)
+                later = result.threatened and contact[best] > fallback
+                if math.isinf(contact[best]) or later:
+                    result = self._plan_result(
+                        pose, plans[best], collision_m, result.samples_evaluated,
+                        threatened=not math.isinf(contact[best]),
+                    )  # fmt: skip
+        self._commit(result)
+        return result
+
+    def _escape_plans(self) -> list[tuple[float, float, int]]:
+        """Plans (v, w, hold steps) over the whole velocity space, for an escape.
+
+        Decision (beyond the paper): when no sample of the dynamic window is
+        passively safe and braking would be run into, the robot looks for a
+        way out that the window cannot express — speeding up toward any (v, w)
+        at the acceleration limits, holding it for 1, 2 or 3 s, then braking
+        (``ESCAPE_*``).  Shorter holds come first: the least committing plan.
+        """
+        limits = self.limits
+        steps_per_s = round(1.0 / self.config.rollout_step_s)
+        v_low, w_max = max(0.0, limits.min_speed_mps), limits.max_yaw_rate_rps
+        v_targets = np.linspace(v_low, limits.max_speed_mps, ESCAPE_V_SAMPLES)
+        w_targets = np.linspace(-w_max, w_max, ESCAPE_W_SAMPLES)
+        return [
+            (float(v), float(w), round(hold_s * steps_per_s))
+            for hold_s in ESCAPE_HOLDS_S
+            for v in v_targets[::-1]
+            for w in w_targets
+        ]
+
+    def _plan_contacts(
+        self,
+        pose: Pose,
+        field: ClearanceField,
+        packed: np.ndarray,
+        collision_m: float,
+        plans: list[tuple[float, float, int]],
+    ) -> np.ndarray:
+        """First contact time of each plan (v, w, hold), ramping from the current velocity."""
+        contact = np.full(len(plans), math.inf)
+        holds = np.array([h for _, _, h in plans], dtype=np.int64)
+        v = np.array([p[0] for p in plans], dtype=np.float64)
+        w = np.array([p[1] for p in plans], dtype=np.float64)
+        for hold in np.unique(holds):
+            group = np.flatnonzero(holds == hold)
+            contact[group] = self._plan_contact_s(
+                pose, field, packed, v[group], w[group], collision_m, hold_steps=int(hold),
+                ramp=True,
+            )  # fmt: skip
+        return contact
+
+    def _plan_result(
+        self,
+        pose: Pose,
+        plan: tuple[float, float, int],
+        collision_m: float,
+        samples: int,
+        threatened: bool,
+    ) -> DWAResult:
+        """The first command of a ramping plan (see :meth:`_escape_plans`)."""
+        cfg, limits = self.config, self.limits
+        dt = cfg.control_period_s
+        v_target, w_target, _ = plan
+        v = _toward(pose.v, v_target, limits.accel_mps2 * dt, limits.decel_mps2 * dt)
+        w = _toward(pose.w, w_target, limits.yaw_accel_rps2 * dt, limits.yaw_accel_rps2 * dt)
+        self._pending_plan = plan
+        return DWAResult(
+            v_mps=v,
+            w_rps=w,
+            admissible=True,
+            trajectory=self._poses(pose, v, w),
+            samples_evaluated=samples,
+            admissible_count=0,
+            raw_scores=TermScores(),
+            normalised_scores=TermScores(),
+            total_score=0.0,
+            collision_distance_m=collision_m,
+            evasive=threatened,
+            threatened=threatened,
+            continued=True,
+        )
+
+    def _commit(self, result: DWAResult) -> None:
+        """Remember the braking plan that made ``result`` passively safe.
+
+        A sample was safe because holding it for the window and then braking
+        is not run into.  One period later the robot is on that plan, but the
+        new samples hold for a whole window *from now*, a different plan, and
+        toward a wall each of them may be unsafe.  The rest of the old plan
+        (one period less of holding, then braking) is checked again against
+        the current prediction and followed when no new sample is safe.
+        """
+        steps = max(1, round(self.config.control_period_s / self.config.rollout_step_s))
+        if result.continued and not result.threatened and self._pending_plan is not None:
+            v, w, hold = self._pending_plan
+            self._commitment = (v, w, hold - steps) if hold > steps else None
+        elif result.admissible and not result.threatened and not result.evasive:
+            self._commitment = (result.v_mps, result.w_rps, self.config.rollout_steps - steps)
+        else:
+            self._commitment = None
+        self._pending_plan = None
+
+    def _command(
+        self,
+        pose: Pose,
+        known_blocked_grid: OccupancyGrid,
+        moving: Sequence[MovingObstacleEstimate],
+        target_xy: tuple[float, float],
+        path_nodes_xy: np.ndarray | None,
+        goal_xy: tuple[float, float] | None,
+        max_speed_mps: float | None,
+    ) -> DWAResult:
         cfg, limits = self.config, self.limits
         field = self.clearance_field(known_blocked_grid)
         window = dynamic_window(pose.v, pose.w, limits, cfg.control_period_s)
@@ -308,7 +469,7 @@ class DWAPlanner:
             candidates = np.flatnonzero(admissible)
             if candidates.size:
                 break
-        delaying = False
+        delaying = threatened = False
         if packed.shape[0]:
             # Passive safety first: prefer commands after which braking is not run into.
             contact_s = self._plan_contact_s(pose, field, packed, v_mps, w_rps, collision_m)
@@ -320,7 +481,8 @@ class DWAPlanner:
                     pose, field, packed, np.array([pose.v]), np.array([pose.w]), collision_m,
                     hold_steps=0,
                 )[0]  # fmt: skip
-                if not math.isfinite(brake_now_s):
+                threatened = math.isfinite(brake_now_s)
+                if not threatened:
                     candidates = candidates[:0]  # stopping is safe: brake
                 else:  # stopping is no escape: delay the contact longest (out of the way)
                     latest = float(contact_s.max())
@@ -328,7 +490,9 @@ class DWAPlanner:
                         candidates = np.flatnonzero(contact_s >= latest - 1e-9)
                         delaying = True
         if candidates.size == 0:
-            return self._braking_result(pose, v_mps.size, collision_m)
+            return replace(
+                self._braking_result(pose, v_mps.size, collision_m), threatened=threatened
+            )
 
         raw = self._raw_terms(
             trajectories, v_mps, candidates, target_xy, path_nodes_xy, goal_xy or target_xy,
@@ -357,6 +521,7 @@ class DWAPlanner:
             total_score=float(total[best]),
             collision_distance_m=collision_m,
             evasive=evasive,
+            threatened=threatened,
         )
 
     def _plan_contact_s(
@@ -368,14 +533,23 @@ class DWAPlanner:
         w_rps: np.ndarray,
         collision_m: float,
         hold_steps: int | None = None,
+        ramp: bool = False,
     ) -> np.ndarray:
-        """First contact time of each sample's braking plan (see :func:`contact_times_s`)."""
+        """First contact time of each sample's braking plan (see :func:`contact_times_s`);
+        with ``ramp`` the plan speeds up from the current velocity."""
         cfg, limits = self.config, self.limits
+        if cfg.turn_back_horizon_s > 0.0 and packed.shape[0]:
+            turned = packed.copy()  # each obstacle also turning back now (TURN_BACK_HORIZON_S)
+            turned[:, 2:4] *= -1.0
+            turned[:, 6] = np.minimum(turned[:, 6], cfg.turn_back_horizon_s)
+            packed = np.ascontiguousarray(np.vstack([packed, turned]))
         hold = cfg.rollout_steps if hold_steps is None else hold_steps
-        total = cfg.rollout_steps + round(cfg.rest_threat_horizon_s / cfg.rollout_step_s)
+        rest = round(cfg.rest_threat_horizon_s / cfg.rollout_step_s)
+        total = max(hold, cfg.rollout_steps) + rest
         return contact_times_s(
             pose.x, pose.y, pose.theta, v_mps, w_rps, cfg.rollout_step_s, hold, total,
             limits.decel_mps2, limits.yaw_accel_rps2, field, packed, collision_m, 0.0,
+            start_vw=(pose.v, pose.w) if ramp else None, accel_mps2=limits.accel_mps2,
         )  # fmt: skip
 
     def _raw_terms(

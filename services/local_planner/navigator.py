@@ -16,6 +16,15 @@ When to ask for a new global plan (Nav2's progress checker, adapted):
 * the remaining global path crosses a newly sensed blocked cell;
 * less than ``PROGRESS_DISTANCE_M`` of progress in ``PROGRESS_WINDOW_S``;
 * nothing admissible for ``BLOCKED_PATIENCE_S`` (the robot is braking).
+
+Recovery (Nav2's recovery behaviours, adapted): a robot that made no progress
+is usually wedged against an obstacle corner, pointing where every forward arc
+grazes it, and a new plan from the same pose is the same plan.  So after a
+no-progress replan the robot first turns in place to face away from the
+nearest obstacle (the clearance field's gradient) and drives 0.5 m that way,
+then follows the new plan.
+Still no progress ``MAX_STALLS`` times at the same place: the navigator gives
+up as stuck and says where.
 """
 
 from __future__ import annotations
@@ -51,6 +60,43 @@ BLOCKED_PATIENCE_S = 2.0
 MAX_REPLANS = 20
 """Past this many replans the navigator gives up as stuck."""
 
+MAX_STALLS = 4
+"""No progress this many times within ``PROGRESS_DISTANCE_M`` of the first
+stall: stuck (each stall already cost a replan and a recovery turn)."""
+
+RECOVERY_ALIGNED_RAD = math.radians(10.0)
+"""The recovery turn ends within 10° of the escape heading."""
+
+ASSUMED_OBSTACLE_SPEED_MPS = 0.5
+"""The fastest a moving obstacle is assumed to close in (the paper's is 0.4 m/s)."""
+
+
+def sensing_speed_limit_mps(
+    detection_radius_m: float, limits: RobotLimits, margin_m: float,
+    obstacle_speed_mps: float = ASSUMED_OBSTACLE_SPEED_MPS,
+) -> float:  # fmt: skip
+    """The fastest speed from which the robot stops within what its sensor sees.
+
+    Braking from v takes v/a and v²/(2a) metres while an obstacle first seen
+    at the edge of the detection disc closes in at ``obstacle_speed_mps``:
+    v²/(2a) + v_o·v/a + margin ≤ R, solved for v (capped at the robot's
+    maximum).  Decision (beyond the paper): at the paper's 1.5 m/s and
+    0.5 m/s² the stop takes 2.25 m of the 2.5 m detection radius, so an
+    obstacle that appears ahead and turns toward the robot cannot be avoided.
+    """
+    a = limits.decel_mps2
+    reach_m = max(detection_radius_m - margin_m - limits.radius_m, 0.0)
+    # v² + 2·v_o·v − 2·a·reach = 0
+    v = -obstacle_speed_mps + math.sqrt(obstacle_speed_mps**2 + 2.0 * a * reach_m)
+    return min(limits.max_speed_mps, max(v, 0.0))
+
+
+RECOVERY_DISTANCE_M = 0.5
+RECOVERY_SPEED_MPS = 0.3
+"""After the turn the robot backs off 0.5 m straight along the escape heading
+at up to 0.3 m/s (while the segment ahead keeps its clearance), so the DWA
+starts again from a pose whose forward arcs are not all grazing the corner."""
+
 TRADITIONAL_LOOKAHEAD_M = 2.0
 """The traditional DWA aims 2 m along the unpruned path (see NearestNodeTracker)."""
 
@@ -71,7 +117,7 @@ and δ_g keeps the robot on the path.  Measuring δ_t to the sub-goal instead
 (the other reading) makes it prefer short, slow trajectories that stop at
 each sub-goal: 0.6 m/s average on the 20×20 map."""
 
-NavStatus = Literal["following", "braking", "replanning", "reached", "stuck"]
+NavStatus = Literal["following", "braking", "replanning", "recovering", "reached", "stuck"]
 
 
 @dataclass(frozen=True)
@@ -154,6 +200,8 @@ class Navigator:
     goal: Cell
     limits: RobotLimits
     config: DWAConfig
+    detection_radius_m: float | None = None
+    """The sensor's range; when given, speed is capped by :func:`sensing_speed_limit_mps`."""
     planner: DWAPlanner = field(init=False)
     known_grid: OccupancyGrid = field(init=False)
     sensed_cells: set[Cell] = field(default_factory=set)
@@ -166,6 +214,10 @@ class Navigator:
     _progress: _Progress | None = None
     _blocked_since_s: float | None = None
     _awaiting_plan: bool = False
+    _recovery_heading_rad: float | None = None
+    _recovery_from_xy: tuple[float, float] | None = None
+    _stall_xy: tuple[float, float] | None = None
+    _stalls: int = 0
 
     def __post_init__(self) -> None:
         self.planner = DWAPlanner(self.config, self.limits)
@@ -216,8 +268,12 @@ class Navigator:
         if self._tracker is None:
             return False
         blocked = self.known_grid.blocked
-        # from the node the robot is at, not from a look-ahead target
-        index = getattr(self._tracker, "nearest_index", self._tracker.index)
+        # from the node the robot is at (traditional), or the node before the
+        # current sub-goal (improved: the segment the robot is driving along)
+        if isinstance(self._tracker, NearestNodeTracker):
+            index = self._tracker.nearest_index
+        else:
+            index = max(0, self._tracker.index - 1)
         remaining = self.followed_nodes[index:]
         if any(blocked[r, c] for r, c in remaining):
             return True
@@ -239,7 +295,14 @@ class Navigator:
         if path_blocked:
             return self._request_replan(pose, "path blocked by a newly sensed cell")
         if self._no_progress(pose, time_s):
-            return self._request_replan(pose, "no progress")
+            return self._stalled(pose)
+        if self._recovery_heading_rad is not None:
+            if sensed.moving:  # a moving obstacle near: the DWA's passive safety decides
+                self._recovery_heading_rad = None
+            else:
+                turn = self._recovery_turn(pose)
+                if turn is not None:
+                    return turn
         self._tracker.update(pose.x, pose.y)
         assert self._path_tracker is not None
         self._path_tracker.update(pose.x, pose.y)
@@ -252,7 +315,7 @@ class Navigator:
             sensed.moving,
             target_xy,
             self._path_tracker.nodes_ahead(),
-            max_speed_mps=0.0 if error > ROTATE_IN_PLACE_RAD else None,
+            max_speed_mps=0.0 if error > ROTATE_IN_PLACE_RAD else self._speed_limit_mps(),
             goal_xy=self.goal_xy() if DELTA_T_TO_GOAL else None,
         )
         if not result.admissible:
@@ -263,6 +326,13 @@ class Navigator:
             return NavCommand(result.v_mps, result.w_rps, "braking", dwa=result)
         self._blocked_since_s = None
         return NavCommand(result.v_mps, result.w_rps, "following", dwa=result)
+
+    def _speed_limit_mps(self) -> float | None:
+        if self.detection_radius_m is None:
+            return None
+        return sensing_speed_limit_mps(
+            self.detection_radius_m, self.limits, self.config.safety_margin_m
+        )
 
     def _visible_target(self, pose: Pose) -> tuple[float, float]:
         """The tracker's target, or for the traditional DWA's look-ahead the farthest
@@ -291,6 +361,66 @@ class Navigator:
             self._progress = _Progress((pose.x, pose.y), time_s)
             return False
         return time_s - self._progress.anchor_time_s >= PROGRESS_WINDOW_S
+
+    def _stalled(self, pose: Pose) -> NavCommand:
+        """No progress: replan and turn away from the obstacle, or give up as stuck."""
+        xy = (pose.x, pose.y)
+        if self._stall_xy is None or math.dist(xy, self._stall_xy) >= PROGRESS_DISTANCE_M:
+            self._stall_xy, self._stalls = xy, 0
+        self._stalls += 1
+        if self._stalls >= MAX_STALLS:
+            return NavCommand(
+                0.0, 0.0, "stuck",
+                replan_reason=(
+                    f"no progress at ({pose.x:.2f}, {pose.y:.2f}) m after {self._stalls - 1} "
+                    "replans and recovery turns"
+                ),
+            )  # fmt: skip
+        self._recovery_heading_rad = self.escape_heading_rad(pose.x, pose.y)
+        return self._request_replan(pose, "no progress")
+
+    def escape_heading_rad(self, x_m: float, y_m: float) -> float | None:
+        """The direction in which clearance grows fastest (away from the nearest
+        obstacle), from central differences of the clearance field; None where
+        the field is flat (nothing within its horizon)."""
+        field = self.planner.clearance_field(self.known_grid)
+        h = 0.05
+        dx = field_clearance_m(field, x_m + h, y_m) - field_clearance_m(field, x_m - h, y_m)
+        dy = field_clearance_m(field, x_m, y_m + h) - field_clearance_m(field, x_m, y_m - h)
+        if math.hypot(dx, dy) < 1e-9:
+            return None
+        return math.atan2(dy, dx)
+
+    def _recovery_turn(self, pose: Pose) -> NavCommand | None:
+        """Turn in place toward the escape heading, then back off along it; None when done."""
+        heading = self._recovery_heading_rad
+        assert heading is not None
+        limits, dt = self.limits, self.config.control_period_s
+        error = (heading - pose.theta + math.pi) % (2.0 * math.pi) - math.pi
+        step_w = limits.yaw_accel_rps2 * dt
+        # the fastest turn that can still stop at the heading: |w| ≤ √(2·ẇ_b·|error|)
+        w_goal = math.copysign(
+            min(limits.max_yaw_rate_rps, math.sqrt(2.0 * limits.yaw_accel_rps2 * abs(error))),
+            error,
+        )
+        w = min(max(w_goal, pose.w - step_w), pose.w + step_w)
+        if self._recovery_from_xy is None:
+            if abs(error) > RECOVERY_ALIGNED_RAD or abs(pose.w) > step_w:
+                return NavCommand(max(0.0, pose.v - limits.decel_mps2 * dt), w, "recovering")
+            self._recovery_from_xy = (pose.x, pose.y)
+        left_m = RECOVERY_DISTANCE_M - math.dist((pose.x, pose.y), self._recovery_from_xy)
+        field = self.planner.clearance_field(self.known_grid)
+        here_m = field_clearance_m(field, pose.x, pose.y)
+        margin_m = min(self.limits.radius_m + self.config.safety_margin_m, here_m - 1e-3)
+        end_x = pose.x + max(left_m, 0.0) * math.cos(heading)
+        end_y = pose.y + max(left_m, 0.0) * math.sin(heading)
+        if left_m <= 0.0 or not segment_has_room(field, pose.x, pose.y, end_x, end_y, margin_m):
+            self._recovery_heading_rad = self._recovery_from_xy = None
+            return None
+        # as fast as still stops within what is left of the back-off
+        v_stop = math.sqrt(2.0 * limits.decel_mps2 * left_m)
+        v = min(RECOVERY_SPEED_MPS, v_stop, pose.v + limits.accel_mps2 * dt)
+        return NavCommand(max(0.0, v), w, "recovering")
 
     def _request_replan(self, pose: Pose, reason: str) -> NavCommand:
         if self.replans >= MAX_REPLANS:

@@ -47,8 +47,10 @@ STRAIGHT_YAW_RATE_RPS = 1e-9
 
 MOVING_SHAPE_DISC = 0.0
 MOVING_SHAPE_SQUARE = 1.0
-MOVING_COLUMNS = 6
-"""Packed moving obstacles: one row per obstacle, columns x, y, vx, vy, shape code, size."""
+MOVING_COLUMNS = 7
+"""Packed moving obstacles: one row per obstacle, columns x, y, vx, vy, shape code, size,
+and the time (s from now) up to which the prediction holds: inf for a sensed obstacle,
+finite for a hypothesis such as "it turns back now" (see ``DWAPlanner``)."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -83,11 +85,13 @@ RolloutFn = Callable[
 
 
 def pack_moving(moving: Sequence[MovingObstacleEstimate]) -> np.ndarray:
-    """Moving obstacles as a C-contiguous (n, 6) float array (see :data:`MOVING_COLUMNS`)."""
+    """Moving obstacles as a C-contiguous (n, 7) float array (see :data:`MOVING_COLUMNS`)."""
     packed = np.empty((len(moving), MOVING_COLUMNS), dtype=np.float64)
     for i, obstacle in enumerate(moving):
         shape = MOVING_SHAPE_DISC if obstacle.shape == "disc" else MOVING_SHAPE_SQUARE
-        packed[i] = (obstacle.x, obstacle.y, obstacle.vx, obstacle.vy, shape, obstacle.size_m)
+        packed[i] = (
+            obstacle.x, obstacle.y, obstacle.vx, obstacle.vy, shape, obstacle.size_m, math.inf,
+        )  # fmt: skip
     return packed
 
 
@@ -175,6 +179,8 @@ def moving_clearance_m(
     best = below_m
     grow_s = t_s if t_s < growth_horizon_s else growth_horizon_s
     for i in range(moving.shape[0]):
+        if t_s > moving[i, 6]:
+            continue  # past the time its prediction holds
         dx = x_m - (moving[i, 0] + moving[i, 2] * t_s)
         dy = y_m - (moving[i, 1] + moving[i, 3] * t_s)
         size = moving[i, 5]
@@ -348,7 +354,9 @@ def _moving_clearance_reference(
     x_m: float, y_m: float, t_s: float, moving: np.ndarray, growth_horizon_s: float = 0.0
 ) -> float:
     best = math.inf
-    for x, y, vx, vy, shape, size in moving.tolist():
+    for x, y, vx, vy, shape, size, until_s in moving.tolist():
+        if t_s > until_s:
+            continue
         dx = x_m - (x + vx * t_s)
         dy = y_m - (y + vy * t_s)
         grow = math.hypot(vx, vy) * min(t_s, growth_horizon_s) if growth_horizon_s > 0 else 0.0
@@ -441,6 +449,15 @@ def pose_clearance_m(
     return moving_clearance_m(float(x_m), float(y_m), float(t_s), packed, static)
 
 
+@njit(cache=True, inline="always")
+def _ramp(value: float, target: float, up_step: float, down_step: float) -> float:
+    """``value`` one step toward ``target`` (``up_step`` away from zero, else ``down_step``)."""
+    step = up_step if abs(target) > abs(value) else down_step
+    if abs(target - value) <= step:
+        return target
+    return value + math.copysign(step, target - value)
+
+
 @njit(cache=True)
 def _contact_time_kernel(
     x0_m: float,
@@ -467,12 +484,16 @@ def _contact_time_kernel(
     moving: np.ndarray,
     collision_distance_m: float,
     growth_horizon_s: float,
+    ramp: bool,
+    start_v_mps: float,
+    start_w_rps: float,
+    accel_mps2: float,
 ) -> np.ndarray:
     n = v_mps.shape[0]
     contact = np.full(n, math.inf)
     for i in range(n):
-        v = v_mps[i]
-        w = w_rps[i]
+        v = start_v_mps if ramp else v_mps[i]
+        w = start_w_rps if ramp else w_rps[i]
         x = x0_m
         y = y0_m
         theta = theta0_rad
@@ -483,6 +504,9 @@ def _contact_time_kernel(
                     w = w - math.copysign(yaw_decel_rps2 * step_s, w)
                 else:
                     w = 0.0
+            elif ramp:  # toward the held command at the acceleration limits
+                v = _ramp(v, v_mps[i], accel_mps2 * step_s, decel_mps2 * step_s)
+                w = _ramp(w, w_rps[i], yaw_decel_rps2 * step_s, yaw_decel_rps2 * step_s)
             turn = w * step_s
             chord = v * step_s
             if abs(w) >= STRAIGHT_YAW_RATE_RPS:
@@ -517,6 +541,8 @@ def contact_times_s(
     moving: np.ndarray,
     collision_distance_m: float,
     growth_horizon_s: float = 0.0,
+    start_vw: tuple[float, float] | None = None,
+    accel_mps2: float = 0.0,
 ) -> np.ndarray:
     """First contact time of each sample's *braking plan*, inf when it never touches.
 
@@ -528,7 +554,14 @@ def contact_times_s(
     :data:`services.local_planner.config.REST_THREAT_HORIZON_S`): a command
     is safe only if, should the robot brake right after it, nothing known
     runs into it while it stops and stands.
+
+    With ``start_vw`` the plan starts at that velocity and *ramps* toward
+    (v[i], w[i]) while it holds (``accel_mps2`` up, the decelerations down,
+    ``yaw_decel_rps2`` both ways): an escape that first has to speed up, which
+    no sample of the dynamic window can express.
     """
+    ramp = start_vw is not None
+    start_v, start_w = start_vw if start_vw is not None else (0.0, 0.0)
     return _contact_time_kernel(
         float(x0_m), float(y0_m), float(theta0_rad),
         np.ascontiguousarray(v_mps, dtype=np.float64),
@@ -541,6 +574,7 @@ def contact_times_s(
         field.candidate_x_m, field.candidate_y_m,
         np.ascontiguousarray(moving, dtype=np.float64).reshape(-1, MOVING_COLUMNS),
         float(collision_distance_m), float(growth_horizon_s),
+        ramp, float(start_v), float(start_w), float(accel_mps2),
     )  # fmt: skip
 
 
@@ -559,12 +593,21 @@ def contact_times_reference(
     moving: np.ndarray,
     collision_distance_m: float,
     growth_horizon_s: float = 0.0,
+    start_vw: tuple[float, float] | None = None,
+    accel_mps2: float = 0.0,
 ) -> np.ndarray:
     """Plain-Python twin of :func:`contact_times_s` (the test oracle)."""
     moving = np.asarray(moving, dtype=np.float64).reshape(-1, MOVING_COLUMNS)
     out = np.full(len(v_mps), math.inf)
+
+    def toward(value: float, target: float, up: float, down: float) -> float:
+        step = up if abs(target) > abs(value) else down
+        if abs(target - value) <= step:
+            return target
+        return value + math.copysign(step, target - value)
+
     for i in range(len(v_mps)):
-        v, w = float(v_mps[i]), float(w_rps[i])
+        v, w = (float(v_mps[i]), float(w_rps[i])) if start_vw is None else start_vw
         x, y, theta = x0_m, y0_m, theta0_rad
         for k in range(1, total_steps + 1):
             if k > hold_steps:
@@ -574,6 +617,10 @@ def contact_times_reference(
                     if abs(w) > (yaw_decel_rps2 * step_s)
                     else 0.0
                 )
+            elif start_vw is not None:
+                v = toward(v, float(v_mps[i]), accel_mps2 * step_s, decel_mps2 * step_s)
+                dw = yaw_decel_rps2 * step_s
+                w = toward(w, float(w_rps[i]), dw, dw)
             turn = w * step_s
             sinc = 1.0 if abs(w) < STRAIGHT_YAW_RATE_RPS else math.sin(turn / 2) / (turn / 2)
             x += v * step_s * sinc * math.cos(theta + turn / 2)

@@ -1,7 +1,7 @@
 """The local planner's shell: :class:`~services.local_planner.core.LocalPlannerCore` on the bus.
 
 Start-up, in this order (protocol step 4): subscribe to ``{ns}/map``,
-``{ns}/{robot}/sensed`` and ``{ns}/{robot}/odom`` and to the simulator's
+``{ns}/{robot}/sensed``, ``{ns}/{robot}/odom`` and ``{ns}/clock`` and to the simulator's
 liveliness; ask ``{ns}/map`` for the latched map until it answers; compile (or
 load from numba's cache) the DWA kernels and run a tiny Navigator step; only
 then declare the ``local_planner`` liveliness token.
@@ -15,9 +15,15 @@ stream — the one a recording holds:
   has not come yet, goes to the core, and a plan request the core returns is
   asked synchronously on ``{ns}/plan`` (``--plan-timeout-s``).  The first plan
   of a mission is asked again, with a back-off up to 1 s, until it is adopted
-  (no tick is answered meanwhile); a failed replan is asked again on the next
-  tick while the robot brakes.  Then ``VelocityCommand``, ``LocalPlan`` and
-  ``NavigationStatus`` are published, in this order;
+  (no tick is answered meanwhile).  A failed replan (the global planner is
+  down, frozen or slow) is asked again after the same back-off while the robot
+  brakes.  The clock's mode (``{ns}/clock``) decides how a tick inside the
+  back-off is answered: in lockstep it waits out the back-off and asks (the
+  simulator waits too, so simulated time advances one tick per attempt instead
+  of racing to the time limit while the global planner is away); in realtime,
+  or before any clock message, it is answered at once, braking, without asking
+  (a late answer would make the braking late).  Then ``VelocityCommand``,
+  ``LocalPlan`` and ``NavigationStatus`` are published, in this order;
 * when several odometry messages are queued (the planner fell behind:
   realtime, or a lockstep deadline passed) only the newest is handled;
 * when the simulator's liveliness token disappears the mission is forgotten
@@ -25,6 +31,7 @@ stream — the one a recording holds:
 
 ``ServiceStatus`` on ``{ns}/status/local_planner`` twice a second carries the
 bus counters plus ``missions``, ``plan_requests``, ``plan_failures``,
+``replans_deferred`` (ticks answered without asking, during a back-off),
 ``odometry_skipped``, ``ticks_answered`` and ``errors`` (messages the core
 could not use: logged at most once a second per kind, never fatal).
 """
@@ -55,6 +62,7 @@ from common.bus import (
     open_session,
 )
 from common.messages import (
+    ClockTick,
     LocalPlan,
     MapMsg,
     MessageError,
@@ -87,7 +95,8 @@ SENSED_WAIT_S = 0.25
 """How long an odometry waits for the sensor reading of its tick (it normally came first)."""
 FIRST_BACKOFF_S = 0.05
 MAX_BACKOFF_S = 1.0
-"""Back-off between attempts at a mission's first plan: 0.05 s doubling up to 1 s."""
+"""Back-off between attempts at a plan (a mission's first, or a replan): 0.05 s doubling
+up to 1 s, below the lockstep simulator's default 2 s deadline per tick."""
 WAITING_LOG_PERIOD_S = 5.0
 
 log = logging.getLogger("antnav.local_planner")
@@ -158,9 +167,17 @@ class Inbox:
                 return None
             return self._events.popleft()
 
-    def newer_odometry_queued(self) -> bool:
+    def newer_odometry_queued(self, accept: Callable[[Any], bool] = lambda _: True) -> bool:
+        """Whether an odometry that ``accept`` takes is queued."""
         with self._changed:
-            return any(event.kind == "odom" for event in self._events)
+            return any(event.kind == "odom" and accept(event.item) for event in self._events)
+
+    def wait_for_odometry(self, timeout_s: float) -> bool:
+        """Whether an odometry is (or within ``timeout_s`` gets) queued."""
+        with self._changed:
+            return self._changed.wait_for(
+                lambda: any(event.kind == "odom" for event in self._events), timeout=timeout_s
+            )
 
     def take_sensed(self, tick: int, timeout_s: float) -> SensedObstaclesMsg | None:
         """The reading of ``tick``, waiting up to ``timeout_s`` for it; older ones are dropped."""
@@ -240,11 +257,17 @@ class LocalPlannerService:
             "missions": 0,
             "plan_requests": 0,
             "plan_failures": 0,
+            "replans_deferred": 0,
             "odometry_skipped": 0,
             "ticks_answered": 0,
             "errors": 0,
         }
         self._last_warning: dict[str, float] = {}
+        self._replan_retry_at: float | None = None
+        """``time.monotonic()`` before which a failed replan is not asked again."""
+        self._replan_backoff_s = FIRST_BACKOFF_S
+        self.clock_mode: str | None = None
+        """The simulator's clock mode (``lockstep``/``realtime``), once a ClockTick came."""
         self.cmd_pub = Publisher(session, topics.cmd_vel, VelocityCommand, counters=counters)
         self.plan_pub = Publisher(session, topics.local_plan, LocalPlan, counters=counters)
         self.nav_pub = Publisher(session, topics.nav_status, NavigationStatus, counters=counters)
@@ -262,10 +285,14 @@ class LocalPlannerService:
                 lambda m: self.inbox.put("odom", m),
                 counters=counters,
             ),
+            TypedSubscriber(session, topics.clock, ClockTick, self._on_clock, counters=counters),
         ]
         self._liveliness = session.liveliness().declare_subscriber(
             topics.alive(SIMULATOR), self._on_simulator_token, history=True
         )
+
+    def _on_clock(self, msg: ClockTick) -> None:
+        self.clock_mode = msg.mode
 
     def _on_simulator_token(self, sample: zenoh.Sample) -> None:
         alive = sample.kind == zenoh.SampleKind.PUT
@@ -276,7 +303,8 @@ class LocalPlannerService:
         self.inbox.put("simulator", alive)
 
     def status_counters(self) -> dict[str, int]:
-        return {**self.counters.as_status_counters(), **self.stats}
+        rejected = {"odometry_off_the_map": self.core.odometry_rejected}
+        return {**self.counters.as_status_counters(), **self.stats, **rejected}
 
     def wait_for_map(self) -> bool:
         """Ask for the latched map until it answers (or a map is published); False on shutdown."""
@@ -333,8 +361,12 @@ class LocalPlannerService:
                 log.info("simulator gone: mission %d forgotten", self.core.mission)
                 self.core.reset()
                 self.inbox.clear_sensed()
+                self._reset_replan_backoff()
         elif event.kind == "odom":
-            if self.inbox.newer_odometry_queued():
+            if not self.core.accepts_odometry(event.item):  # off the map: not our robot
+                self.core.on_odometry(event.item)  # counts it, changes nothing
+                return
+            if self.inbox.newer_odometry_queued(self.core.accepts_odometry):
                 self.stats["odometry_skipped"] += 1
                 return
             self.handle_odometry(event.item)
@@ -350,13 +382,23 @@ class LocalPlannerService:
         mission_before = self.core.mission
         decision = self.core.on_odometry(odom)
         if self.core.mission != mission_before:
+            self._reset_replan_backoff()  # a new mission starts with no back-off
             self.stats["missions"] += 1
             log.info("mission %d: first plan from tick %d", self.core.mission, odom.tick)
         request = decision.plan_request
+        if request is not None and self.core.pending_is_replan and not self._replan_due():
+            self.core.defer_replan()
+            self.stats["replans_deferred"] += 1
+            request = None
         backoff_s = FIRST_BACKOFF_S
         while request is not None:
+            replan = self.core.pending_is_replan
             reply = self._ask(request)
             adopted = self.core.on_plan(reply)
+            if replan and adopted:
+                self._reset_replan_backoff()
+            elif replan:
+                self._replan_failed()
             if adopted or self.core.phase != "planning":
                 break
             outputs = self.core.outputs()  # "first plan failed" for whoever watches
@@ -377,6 +419,26 @@ class LocalPlannerService:
                 "scenario's" if heading is None else f"{math.degrees(heading):.1f}°",
             )
         self._publish(outputs)
+
+    def _replan_due(self) -> bool:
+        """Whether to ask the pending replan now.  Inside the back-off after a failed one:
+        in lockstep wait it out (unless a newer odometry comes first), else no."""
+        if self._replan_retry_at is None:
+            return True
+        remaining_s = self._replan_retry_at - time.monotonic()
+        if remaining_s <= 0:
+            return True
+        if self.clock_mode != "lockstep":
+            return False
+        return not self.inbox.wait_for_odometry(remaining_s) and not self.shutdown.is_set()
+
+    def _replan_failed(self) -> None:
+        self._replan_retry_at = time.monotonic() + self._replan_backoff_s
+        self._replan_backoff_s = min(MAX_BACKOFF_S, 2.0 * self._replan_backoff_s)
+
+    def _reset_replan_backoff(self) -> None:
+        self._replan_retry_at = None
+        self._replan_backoff_s = FIRST_BACKOFF_S
 
     def _ask(self, request: PlanRequest) -> PlanReply:
         self.stats["plan_requests"] += 1

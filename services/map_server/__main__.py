@@ -3,14 +3,17 @@
 Loads the map (any format :func:`common.map_formats.load_map` reads, or a
 scenario's static map), publishes it as a :class:`~common.messages.MapMsg` on
 ``{ns}/map`` once at start and answers queries on ``{ns}/map`` with the latest
-one (latched: a late joiner asks for it).  Then it announces the ``map_server``
-liveliness token and polls the file(s) every 0.5 s (mtime, size, inode): when
-the map changed it publishes a :class:`~common.messages.MapUpdate` on
+one (latched: a late joiner asks for it; a query's payload means nothing to
+it, so any payload, garbage included, is ignored and only counted).  Then it
+announces the ``map_server`` liveliness token and polls the file(s) every
+0.5 s (mtime, size, inode): when the map changed it publishes a
+:class:`~common.messages.MapUpdate` on
 ``{ns}/map/updates`` (cells that became blocked or free, the new revision)
 followed by the whole MapMsg.  A change that makes the file unreadable is
 logged and the old map kept.  ``ServiceStatus`` on ``{ns}/status/map_server``
 twice a second carries the published counters plus ``map_revision``,
-``map_queries``, ``reloads``, ``reloads_unchanged`` and ``reload_failures``.
+``map_queries``, ``map_query_payloads_ignored``, ``reloads``,
+``reloads_unchanged`` and ``reload_failures``.
 
 Exit status: 0 after SIGINT/SIGTERM, 1 if the bus cannot be joined, 2 for bad
 arguments or a map that cannot be read at start (one line on stderr naming the
@@ -196,16 +199,19 @@ def run(source: MapSource, options: BusOptions) -> int:
     topics = options.topics
     shutdown = install_signal_handlers()
     queries = 0
+    payloads_ignored = 0
     queries_lock = threading.Lock()
 
     def on_query(query: zenoh.Query) -> None:
-        nonlocal queries
+        nonlocal queries, payloads_ignored
         try:
             with query:
                 _, payload = state.snapshot()
                 query.reply(topics.map, payload, encoding=MAP_ENCODING)
+                ignored = query.payload is not None and len(query.payload) > 0
             with queries_lock:
                 queries += 1
+                payloads_ignored += ignored
         except Exception:  # never raise into Zenoh
             log.exception("could not answer a map query")
 
@@ -218,7 +224,7 @@ def run(source: MapSource, options: BusOptions) -> int:
 
         def publish_status(state_name: str) -> None:
             with queries_lock:
-                answered = queries
+                answered, ignored = queries, payloads_ignored
             status.publish(
                 ServiceStatus(
                     stamp=Time.now(),
@@ -228,6 +234,7 @@ def run(source: MapSource, options: BusOptions) -> int:
                         **counters.as_status_counters(),
                         "map_revision": state.revision,
                         "map_queries": answered,
+                        "map_query_payloads_ignored": ignored,
                         "reloads": watcher.reloads,
                         "reloads_unchanged": watcher.reloads_unchanged,
                         "reload_failures": watcher.reload_failures,

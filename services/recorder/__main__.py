@@ -7,6 +7,13 @@ Subscribes to ``{ns}/**``, asks the map queryable once for the latched map
 file every 0.25 s (:mod:`common.recording`) and on SIGINT/SIGTERM finishes
 the file (summary, indexes) before it exits.
 
+Killed instead (SIGKILL, a crash), it leaves a file without a summary that
+``antnav inspect`` reads up to its last flush: every message but at most
+those of the last 0.5 s (:data:`common.recording.LOSS_BOUND_S`).  With
+``--no-overwrite`` an existing file is kept and the recording goes to the first
+free ``FILE.<n>.mcap`` instead: what ``antnav up --restart`` starts a
+restarted recorder with, so it never truncates the crashed one's file.
+
 Exit status: 0 after a clean stop, 1 if the bus cannot be joined, 2 for bad
 arguments or an output file that cannot be written (one line on stderr).
 """
@@ -18,6 +25,7 @@ import logging
 import sys
 import time
 from collections.abc import Sequence
+from pathlib import Path
 
 import zenoh
 
@@ -54,6 +62,11 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--output", required=True, metavar="FILE.mcap", help="file to write")
     parser.add_argument(
+        "--no-overwrite",
+        action="store_true",
+        help="if FILE exists, keep it and record to the first free FILE.<n>.mcap",
+    )
+    parser.add_argument(
         "--no-viz",
         action="store_true",
         help="do not add the Foxglove /viz/... channels",
@@ -81,16 +94,30 @@ def _schema_of(encoding: zenoh.Encoding) -> str | None:
     return schema or None
 
 
+def free_output_path(path: Path) -> Path:
+    """``path`` if nothing is there, else the first ``<stem>.<n><suffix>`` that is free."""
+    candidate, n = path, 0
+    while candidate.exists():
+        n += 1
+        candidate = path.with_name(f"{path.stem}.{n}{path.suffix}")
+    return candidate
+
+
 def run(args: argparse.Namespace, options: BusOptions) -> int:
     """Record until SIGINT/SIGTERM; the exit status."""
     topics = options.topics
+    output = Path(args.output)
+    if args.no_overwrite:
+        output = free_output_path(output)
+        if output != Path(args.output):
+            log.info("%s exists: kept; recording to %s", args.output, output)
     shutdown = install_signal_handlers()
     viz = VizOptions(
         robot_radius_m=args.robot_radius_m,
         detection_radius_m=args.detection_radius_m or None,
     )
     metadata = {"namespace": topics.namespace, "robot": topics.robot, "service": SERVICE}
-    with McapRecorder(args.output, metadata=metadata) as recorder:
+    with McapRecorder(output, metadata=metadata) as recorder:
         core = RecorderCore(recorder, topics, viz=viz, draw=not args.no_viz)
 
         def on_sample(sample: zenoh.Sample) -> None:
@@ -128,7 +155,7 @@ def run(args: argparse.Namespace, options: BusOptions) -> int:
             subscriber = session.declare_subscriber(topics.everything, on_sample)
             session.get(topics.map, on_map_reply, timeout=MAP_QUERY_TIMEOUT_S)
             token = declare_alive(session, topics, SERVICE)
-            log.info("recording %s to %s (%s)", topics.everything, args.output, describe(options))
+            log.info("recording %s to %s (%s)", topics.everything, output, describe(options))
             publish_status("ready")
             while not shutdown.wait(STATUS_PERIOD_S):
                 publish_status("ready")
@@ -137,7 +164,7 @@ def run(args: argparse.Namespace, options: BusOptions) -> int:
             subscriber.undeclare()
             status.undeclare()
     recorded = core.recorded()
-    log.info("wrote %s: %d messages on %d keys", args.output, sum(recorded.values()), len(recorded))
+    log.info("wrote %s: %d messages on %d keys", output, sum(recorded.values()), len(recorded))
     return 0
 
 

@@ -79,15 +79,15 @@ def stamp_ns(payload: bytes) -> int | None:
     """The ``stamp`` of a JSON message in nanoseconds, or ``None`` if it has none."""
     try:
         stamped = _stamp_decoder.decode(payload)
-    except (msgspec.DecodeError, msgspec.ValidationError):
-        return None
+    except (msgspec.DecodeError, msgspec.ValidationError, RecursionError):
+        return None  # RecursionError: nesting too deep to skip (garbage); record it unstamped
     return None if stamped.stamp is None else stamped.stamp.to_nanoseconds()
 
 
 def _is_json(payload: bytes) -> bool:
     try:
         msgspec.json.decode(payload)
-    except msgspec.DecodeError:
+    except (msgspec.DecodeError, RecursionError):
         return False
     return True
 

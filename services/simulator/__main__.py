@@ -17,20 +17,35 @@ A mission:
    ``VelocityCommand`` and ``NavigationStatus`` of that tick (or a final
    status), up to ``--deadline-s`` (``--first-deadline-s`` for tick 0 and the
    probe); on the deadline step with no new command (the base's timeout
-   brakes the robot) and count a missed tick.  While the local planner's token
-   is gone the deadline does not run (lockstep time stands still); when it
-   comes back, and on a ``ready`` status in the middle of a mission (a
-   restarted local planner took the tick for its probe), the simulator
-   publishes the current tick again.
-   ``--realtime``: tick every control period of wall time with the newest
-   command (stamped with the tick it answers, so the base's timeout applies);
+   brakes the robot) and count a missed tick.  When the local planner's token
+   goes (it crashed, or froze for a lease), the simulator steps on without
+   commands, at once, until the robot is at rest — what a real base does: the
+   last command holds for the command timeout (0.5 s), then the robot brakes
+   — and then the clock stands still (no deadline runs) until the local
+   planner is back.  When it comes back, and on a ``ready`` status in the
+   middle of a mission (a restarted local planner took the tick for its
+   probe), the simulator publishes the current tick again.
+   ``--realtime``: tick every control period of wall time (divided by
+   ``--speed``) with the newest command (stamped with the tick it answers, so
+   the base's timeout applies, whether the local planner is there or not).  A
+   simulator that fell more than a period behind (it was frozen, or starved of
+   CPU) starts its schedule again from now instead of racing through the
+   missed ticks;
 4. at the end (goal reached, stuck, collision, time limit) publish the final
    ``GroundTruth`` and the ``MissionOutcome`` on ``{ns}/{robot}/outcome``
    (:class:`services.simulator.core.SimulatorCore`: the values of ``antnav
-   navigate --json``).  With ``--until-done`` exit 0; otherwise stay up idle.
+   navigate --json``).  ``--missions N`` runs the scenario N times back to back
+   (each a new mission from tick 0).  With ``--until-done`` exit 0 after the
+   last; otherwise stay up idle.
 
 ``ServiceStatus`` on ``{ns}/status/simulator`` twice a second carries the bus
-counters plus ``tick``, ``missed_ticks``, ``missions`` and ``resent_ticks``.
+counters plus ``tick``, ``missed_ticks``, ``missions``, ``resent_ticks``,
+``ticks_without_planner`` (lockstep: stepped while the local planner was gone)
+and ``late_restarts`` (realtime: schedules started again after a stall).
+
+A restarted simulator starts the scenario again from its start (nothing of the
+world survives a crash); the local planner, which forgot the old mission when
+the token went, plans the new one from the start pose.
 
 Exit status: 0 after the mission with ``--until-done`` or after SIGINT/SIGTERM,
 1 if the bus cannot be joined, 2 for bad arguments or an unusable scenario.
@@ -100,6 +115,16 @@ def _positive_float(text: str) -> float:
     return value
 
 
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be at least 1, got {value}")
+    return value
+
+
 def build_parser() -> argparse.ArgumentParser:
     from antnav.navigate_command import non_negative_int
 
@@ -120,6 +145,12 @@ def build_parser() -> argparse.ArgumentParser:
     )
     mode.add_argument("--realtime", action="store_true", help="advance with the wall clock")
     parser.add_argument(
+        "--speed",
+        type=_positive_float,
+        default=1.0,
+        help="realtime: simulated seconds per wall second (default %(default)s)",
+    )
+    parser.add_argument(
         "--deadline-s",
         type=_positive_float,
         default=DEFAULT_DEADLINE_S,
@@ -133,6 +164,14 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument(
         "--until-done", action="store_true", help="exit 0 once the mission outcome is published"
+    )
+    parser.add_argument(
+        "--missions",
+        type=_positive_int,
+        default=1,
+        metavar="N",
+        help="run the scenario N times back to back, each a new mission from tick 0 "
+        "(default %(default)s; for soak runs)",
     )
     parser.add_argument(
         "--phase-seed",
@@ -232,13 +271,19 @@ class SimulatorService:
         self.topics = topics
         self.scenario = scenario
         self.mode = "realtime" if args.realtime else "lockstep"
+        self.speed: float = args.speed
         self.deadline_s: float = args.deadline_s
         self.first_deadline_s: float = args.first_deadline_s
         self.shutdown = shutdown
         self.counters = counters
         self.mailbox = Mailbox()
         self.core: SimulatorCore | None = None
-        self.stats = {"missions": 0, "resent_ticks": 0}
+        self.stats = {
+            "missions": 0,
+            "resent_ticks": 0,
+            "ticks_without_planner": 0,
+            "late_restarts": 0,
+        }
         self.answer_ms: list[float] = []
         """Lockstep: wall time from publishing each tick to having its answer."""
         self.sensed_pub = Publisher(session, topics.sensed, SensedObstaclesMsg, counters=counters)
@@ -382,6 +427,10 @@ class SimulatorService:
                 mailbox.ready_count > seen["ready"] or mailbox.planner_arrivals > seen["arrivals"]
             )
 
+        def gone_while_moving() -> bool:
+            return not mailbox.planner_alive and not core.at_rest
+
+        absent = False  # the local planner's absence is logged once per absence
         while not self.shutdown.is_set():
             msgs = core.tick_messages()
             if msgs is None:
@@ -398,7 +447,10 @@ class SimulatorService:
                 return k in mailbox.commands and status is not None
 
             def answered_or_ready(k: int = tick) -> bool:
-                return answered(k) or k in mailbox.commands or planner_restarted()
+                return (
+                    answered(k) or k in mailbox.commands or planner_restarted()
+                    or gone_while_moving()
+                )  # fmt: skip
 
             while True:
                 self._wait(answered_or_ready, deadline_s)
@@ -407,6 +459,7 @@ class SimulatorService:
                 if planner_restarted():  # a restarted local planner needs this tick again
                     seen.update(ready=mailbox.ready_count, arrivals=mailbox.planner_arrivals)
                     self.stats["resent_ticks"] += 1
+                    absent = False
                     log.info("local planner back: tick %d sent again", tick)
                     self.publish_tick(msgs)
                     continue
@@ -420,22 +473,38 @@ class SimulatorService:
             with mailbox.changed:
                 command = mailbox.commands.get(tick)
                 status = mailbox.statuses.get(tick)
-            if command is None and (status is None or status.status not in FINAL_STATUSES):
+                planner_alive = mailbox.planner_alive
+            if not planner_alive and command is None:
+                self.stats["ticks_without_planner"] += 1
+                if not absent:
+                    absent = True
+                    log.warning(
+                        "tick %d: local planner gone; stepping without commands until the "
+                        "robot is at rest, then waiting for it", tick,
+                    )  # fmt: skip
+            elif command is None and (status is None or status.status not in FINAL_STATUSES):
                 log.warning("tick %d: no command within the deadline", tick)
             if core.apply(command, status):
                 return
             mailbox.forget_below(core.tick)
 
     def _realtime(self, core: SimulatorCore) -> None:
-        period_s = core.control_period_s
-        start = time.perf_counter()
+        period_s = core.control_period_s / self.speed
+        next_tick_at = time.perf_counter()
         while not self.shutdown.is_set():
             msgs = core.tick_messages()
             if msgs is None:
                 return
             self.publish_tick(msgs)
-            next_tick_at = start + (core.tick + 1) * period_s
+            next_tick_at += period_s
             delay = next_tick_at - time.perf_counter()
+            if delay < -period_s:  # frozen or starved: no burst of ticks to catch up
+                self.stats["late_restarts"] += 1
+                log.warning(
+                    "tick %d: %.2f s behind the wall clock; the schedule starts again now",
+                    core.tick, -delay,
+                )  # fmt: skip
+                next_tick_at, delay = time.perf_counter(), 0.0
             if delay > 0 and self.shutdown.wait(delay):
                 return
             for status in self.mailbox.take_unrecorded():
@@ -495,11 +564,13 @@ def run(args: argparse.Namespace, options: BusOptions, scenario: object) -> int:
                 log.info(
                     "%s, %s (%s)", getattr(scenario, "name", "?"), service.mode, describe(options)
                 )
-                outcome = service.run_mission()
-                if outcome is not None:
+                for number in range(1, args.missions + 1):
+                    outcome = service.run_mission()
+                    if outcome is None:
+                        break
                     log.info(
-                        "outcome: reached %s, %s, %d steps, %.2f m",
-                        outcome.reached, outcome.reason, outcome.steps,
+                        "outcome %d/%d: reached %s, %s, %d steps, %.2f m",
+                        number, args.missions, outcome.reached, outcome.reason, outcome.steps,
                         outcome.trajectory_length_m,
                     )  # fmt: skip
                 if not args.until_done:

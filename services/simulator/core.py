@@ -113,6 +113,13 @@ class SimulatorCore:
         """Simulated time at which tick ``tick`` begins (``k · dt``, as the world counts it)."""
         return self.world.start_time_s + tick * self.control_period_s
 
+    @property
+    def at_rest(self) -> bool:
+        """Whether the robot stands still and stays so with no new command (the last one,
+        if any, has timed out: the base holds it at zero)."""
+        pose = self.world.pose
+        return pose.v == 0.0 and pose.w == 0.0 and self.world.command_is_stale()
+
     def set_initial_heading(self, theta_rad: float | None) -> None:
         """Rebuild the world with this start heading (None: the scenario's); only before tick 0
         is stepped.  What ``navigate`` does with the improved DWA's Eq 4.4 heading."""

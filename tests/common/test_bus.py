@@ -376,6 +376,32 @@ def test_a_hub_on_a_busy_port_is_a_bus_error() -> None:
             pass
 
 
+def test_a_hub_with_a_config_file_takes_its_settings_but_stays_a_router_on_its_port(
+    tmp_path: Path,
+) -> None:
+    other_port = free_tcp_port()
+    users = tmp_path / "users.txt"
+    users.write_text("alice:secret\n")
+    hub_file = tmp_path / "hub.json5"
+    hub_file.write_text(
+        f"{{ mode: 'peer', listen: {{ endpoints: ['tcp/127.0.0.1:{other_port}'] }},\n"
+        f"  transport: {{ auth: {{ usrpwd: {{ dictionary_file: '{users}' }} }} }} }}"
+    )
+    alice_file = tmp_path / "alice.json5"
+    alice_file.write_text(
+        "{ mode: 'client', transport: { auth: { usrpwd: { user: 'alice', password: 'secret' } } } }"
+    )
+    namespace = unique_namespace()
+    with open_local_hub(namespace, config_file=str(hub_file)) as hub:
+        assert hub.bus.port != other_port
+        alice = BusOptions(namespace, config_file=str(alice_file), connect=(hub.bus.endpoint,))
+        with open_session(alice) as client:  # the file's user check applies ...
+            assert [str(z) for z in client.info.routers_zid()] == [str(hub.session.info.zid())]
+        anonymous = BusOptions(namespace, connect=(hub.bus.endpoint,), connect_timeout_s=0.2)
+        with pytest.raises(BusError, match="Unable to connect"), open_session(anonymous):
+            pass  # ... and turns away a client without credentials
+
+
 # --- what listens where -------------------------------------------------------------------
 
 

@@ -46,3 +46,20 @@ def test_traditional_dwa_reaches_the_scenarios_it_can(name: str) -> None:
 def test_traditional_dwa_never_collides_for_other_phases_and_seeds(name: str, k: int) -> None:
     scenario = randomized_phases(load_scenario(SCENARIO_DIR / f"{name}.toml"), k)
     assert navigate(scenario, "traditional", seed=k).collisions == 0
+
+
+@pytest.mark.parametrize(
+    ("k", "what"),
+    [
+        (9, "the rotate-in-place cap left it braking in the square's lane: run over"),
+        (16, "slowing into the lane, every new braking plan hit a wall: run over"),
+        (0, "the way behind the square counted: it waited at the lane for the whole run"),
+    ],
+)
+def test_traditional_dwa_crosses_the_squares_lane_on_phases_that_once_failed(
+    k: int, what: str
+) -> None:
+    scenario = randomized_phases(load_scenario(SCENARIO_DIR / "paper-20x20-dynamic.toml"), k)
+    outcome = navigate(scenario, "traditional", seed=k)
+    assert outcome.collisions == 0, what
+    assert outcome.reached, f"{what}: {outcome.reason}"

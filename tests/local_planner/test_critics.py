@@ -71,16 +71,18 @@ def test_normalise_gives_all_ones_when_the_term_cannot_tell_candidates_apart() -
     assert normalise(np.array([])).size == 0
 
 
-def test_moving_way_prefers_ends_off_an_obstacles_line_of_motion_both_ways() -> None:
+def test_moving_way_scores_the_way_ahead_of_an_obstacle_only() -> None:
     from services.local_planner.critics import moving_way_critic
 
-    # A disc at (10, 5) moving east at 0.4 m/s: its way is the line y = 5, both directions.
+    # A disc at (10, 5) moving east at 0.4 m/s: its way is y = 5 from x = 10 to 13.6 (9 s).
     moving = np.array([[10.0, 5.0, 0.4, 0.0, 0.0, 0.4]])
-    end_x = np.array([8.0, 8.0, 14.0, 8.0])
-    end_y = np.array([5.0, 6.0, 5.1, 9.0])
+    end_x = np.array([12.0, 12.0, 14.0, 8.0, 12.0])
+    end_y = np.array([5.0, 5.8, 5.1, 5.0, 9.0])
     scores = moving_way_critic(end_x, end_y, moving, 3.0, 6.0, 1.5)
-    assert scores[0] < scores[1] < scores[3]  # behind it on its line is bad: it may reverse
-    assert scores[2] == pytest.approx(0.0, abs=0.05)  # ahead on its line: on its way
-    assert scores[3] == pytest.approx(1.5)  # capped
+    assert scores[0] == pytest.approx(-0.4)  # on its way: inside its size
+    assert scores[1] == pytest.approx(0.4)  # 0.8 m beside its way, less its radius
+    assert scores[2] == pytest.approx(np.hypot(0.4, 0.1) - 0.4)  # past the end of its way
+    assert scores[3] == pytest.approx(1.5)  # behind it: not its way (capped)
+    assert scores[4] == pytest.approx(1.5)  # capped
     standing = np.array([[10.0, 5.0, 0.0, 0.0, 0.0, 0.4]])
     assert np.all(moving_way_critic(end_x, end_y, standing, 3.0, 6.0, 1.5) == 1.5)

@@ -241,3 +241,22 @@ def test_nodes_within_lookahead_keep_the_leading_part_of_the_path() -> None:
 
 def test_warm_up_compiles_and_runs() -> None:
     warm_up()
+
+
+def test_a_robot_at_rest_in_a_lane_escapes_an_oncoming_obstacle_by_speeding_up() -> None:
+    # At rest on y = 5, facing north; a disc comes along y = 5 from the east at 0.4 m/s.
+    # No window sample (≤ 0.02 m/s from rest) held for 3 s leaves the lane, and braking
+    # is run into: only a plan that speeds up north (the escape search) gets out.
+    grid = open_grid()
+    planner = DWAPlanner(DWAConfig.improved(), LIMITS)
+    pose, t, dt = Pose(10.0, 5.0, math.pi / 2, 0.0, 0.0), 0.0, 0.1
+    escaped = False
+    for _ in range(120):
+        disc = MovingObstacleEstimate(0, 13.5 - 0.4 * t, 5.0, -0.4, 0.0, "disc", 0.4)
+        assert math.hypot(pose.x - disc.x, pose.y - disc.y) > 0.4, f"run over at t = {t:.1f}"
+        result = planner.compute_velocity_command(pose, grid, [disc], (10.0, 15.0))
+        escaped |= result.continued
+        pose = drive(pose, result.v_mps, result.w_rps, dt)
+        t += dt
+    assert escaped
+    assert pose.y > 6.0

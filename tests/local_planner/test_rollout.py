@@ -204,3 +204,41 @@ def test_braking_plan_is_touched_when_an_obstacle_will_reach_the_stopping_point(
     aside = contact_times_s(10.0, 13.0, 0.0, np.array([0.0]), np.array([0.0]), 0.1, 30, 90,
                             0.5, 0.9, field, coming, 0.1)  # fmt: skip
     assert np.isinf(aside[0])
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_ramping_plans_and_time_limited_predictions_match_the_reference(seed: int) -> None:
+    rng = np.random.default_rng(200 + seed)
+    field = build_clearance_field(OccupancyGrid(rng.random((16, 16)) < 0.15), 2.0)
+    moving = pack_moving([MovingObstacleEstimate(0, 8.0, 8.0, 0.3, -0.2, "square", 0.4)])
+    turned = moving.copy()
+    turned[:, 2:4] *= -1.0
+    turned[:, 6] = 3.0  # this prediction holds for 3 s only
+    both = np.vstack([moving, turned])
+    v = rng.uniform(0.0, 1.5, 100)
+    w = rng.uniform(-0.35, 0.35, 100)
+    for hold in (10, 30):
+        args = (8.0, 5.0, 1.0, v, w, 0.1, hold, 90, 0.5, 0.35, field, both, 0.1)
+        kwargs = {"start_vw": (0.2, -0.1), "accel_mps2": 0.2}
+        fast = contact_times_s(*args, **kwargs)
+        slow = contact_times_reference(*args, **kwargs)
+        np.testing.assert_allclose(fast, slow, rtol=0, atol=1e-9)
+
+
+def test_a_ramping_plan_starts_from_the_current_velocity() -> None:
+    field = build_clearance_field(OccupancyGrid(np.zeros((30, 30), dtype=bool)), 2.0)
+    wall_free = pack_moving([])
+    # From rest toward 1 m/s at 0.2 m/s² the robot covers 0.1 m in the first second,
+    # not the 1 m a plan starting at 1 m/s would: a disc 0.6 m ahead is reached later.
+    ahead = pack_moving([MovingObstacleEstimate(0, 10.7, 15.0, 0.0, 0.0, "disc", 0.1)])
+    held = contact_times_s(10.0, 15.0, 0.0, np.array([1.0]), np.array([0.0]), 0.1, 30, 60,
+                           0.5, 0.35, field, ahead, 0.1)  # fmt: skip
+    ramped = contact_times_s(10.0, 15.0, 0.0, np.array([1.0]), np.array([0.0]), 0.1, 30, 60,
+                             0.5, 0.35, field, ahead, 0.1, start_vw=(0.0, 0.0),
+                             accel_mps2=0.2)  # fmt: skip
+    assert held[0] == pytest.approx(0.55, abs=0.06)
+    assert ramped[0] > 2.0
+    free = contact_times_s(10.0, 15.0, 0.0, np.array([1.0]), np.array([0.0]), 0.1, 30, 60,
+                           0.5, 0.35, field, wall_free, 0.1, start_vw=(0.0, 0.0),
+                           accel_mps2=0.2)  # fmt: skip
+    assert np.isinf(free[0])

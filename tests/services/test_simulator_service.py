@@ -62,7 +62,7 @@ def _run_core_with_navigator(scenario: Scenario, variant: str) -> SimulatorCore:
     grid = scenario_grid(scenario)
     goal = scenario.goal.cell
     config = DWAConfig.improved() if variant == "improved" else DWAConfig.traditional()
-    navigator = Navigator(grid, goal, scenario.robot, config)
+    navigator = Navigator(grid, goal, scenario.robot, config, scenario.detection_radius_m)
     navigator.set_global_path(plan(grid, start_cell(scenario, grid), goal, seed=seed).path, 0.0)
     sim = SimulatorCore(scenario)
     probe = sim.tick_messages()
