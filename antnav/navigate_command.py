@@ -11,6 +11,7 @@ from typing import TYPE_CHECKING, Any
 import msgspec
 
 from antnav.errors import EXIT_NO_RESULT, EXIT_OK, CliError
+from common.arguments import non_negative_int
 
 if TYPE_CHECKING:
     from sim.scenario import Scenario
@@ -18,23 +19,8 @@ if TYPE_CHECKING:
 # The simulator and the planners are imported where they are used, so building the
 # parser (every `antnav` command) stays cheap.
 
+
 PLANNERS = ("traditional", "improved")
-
-
-MAX_SEED = 2**31 - 1
-"""Largest seed a scenario or ``--seed`` takes (``sim.scenario.MAX_SEED``): a seed plus one per
-replan must stay an integer every message reader holds exactly."""
-
-
-def non_negative_int(text: str) -> int:
-    """An integer from 0 to :data:`MAX_SEED` (seeds, phase seeds)."""
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {text!r}") from None
-    if not 0 <= value <= MAX_SEED:
-        raise argparse.ArgumentTypeError(f"expected an integer from 0 to {MAX_SEED}, got {text!r}")
-    return value
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

@@ -8,6 +8,7 @@ import sys
 import msgspec
 
 from antnav.errors import EXIT_BAD_INPUT, EXIT_NO_RESULT, EXIT_OK, CliError
+from common.arguments import positive_int
 from common.grid import Cell, GridError, OccupancyGrid
 from common.map_formats import MapFormatError, load_map
 from common.movingai_scen import load_scen
@@ -32,16 +33,6 @@ def parse_cell(text: str) -> Cell:
         return (int(parts[0]), int(parts[1]))
     except ValueError:
         raise argparse.ArgumentTypeError(f"expected ROW,COL (two integers), got {text!r}") from None
-
-
-def positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}")
-    return value
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

@@ -29,6 +29,7 @@ from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
 from antnav.errors import EXIT_OK, CliError, require_readable_file
+from common.arguments import positive_float
 
 if TYPE_CHECKING:
     from common.recording import RecordedMessage, RecordingSummary
@@ -37,16 +38,6 @@ VIZ_PREFIX = "/viz/"
 UNKNOWN_SCHEMA_NAME = "antnav.Unknown"
 EXIT_BUS = 1
 """Exit status when the bus cannot be joined or awaited services never appear."""
-
-
-def positive_float(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number > 0, got {text!r}") from None
-    if not value > 0 or value == float("inf"):
-        raise argparse.ArgumentTypeError(f"expected a finite number > 0, got {text!r}")
-    return value
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

@@ -25,6 +25,7 @@ import msgspec
 from antnav.errors import EXIT_NO_RESULT, EXIT_OK, CliError
 from antnav.launcher import SERVICE_ORDER, Deployment, ServiceProcess, default_log_dir
 from antnav.navigate_command import resolve_scenario
+from common.arguments import positive_int
 
 if TYPE_CHECKING:
     import zenoh
@@ -63,7 +64,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument(
         "--missions",
-        type=_positive_int,
+        type=positive_int,
         default=1,
         metavar="N",
         help="run the scenario N times back to back in this deployment (soak runs)",
@@ -72,16 +73,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--log-dir", help="folder for the services' logs")
     parser.add_argument("--json", action="store_true", help="print the outcome as JSON")
     parser.add_argument("--quiet", action="store_true", help="no live status line")
-
-
-def _positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"must be at least 1, got {value}")
-    return value
 
 
 def default_recording_path(scenario_name: str) -> Path:

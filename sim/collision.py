@@ -88,16 +88,19 @@ def cells_meeting_disc(
     """Every cell whose closed square meets the closed disc ``(x, y, radius_m)``.
 
     With ``on_map_only=False`` off-map cells (row or col outside the grid) are
-    included too.  The candidate window is one cell wider than needed on each
-    side, so floating-point rounding of the division cannot drop a cell; the
-    exact distance test decides.
+    included too, but only the ring of them next to the map: a disc that
+    reaches past the map touches that ring first, and a huge disc (a sensor
+    range of 10⁶ m) must not mean 10¹² candidates.  The candidate window is one
+    cell wider than needed on each side, so floating-point rounding of the
+    division cannot drop a cell; the exact distance test decides.
     """
     s = grid.cell_size_m
     ox, oy = grid.origin_xy_m
-    col_lo = math.floor((x_m - radius_m - ox) / s) - 1
-    col_hi = math.floor((x_m + radius_m - ox) / s) + 1
-    y_lo_index = math.floor((y_m - radius_m - oy) / s) - 1  # counted from the bottom
-    y_hi_index = math.floor((y_m + radius_m - oy) / s) + 1
+    ring = 0 if on_map_only else 1
+    col_lo = max(math.floor((x_m - radius_m - ox) / s) - 1, -ring)
+    col_hi = min(math.floor((x_m + radius_m - ox) / s) + 1, grid.cols - 1 + ring)
+    y_lo_index = max(math.floor((y_m - radius_m - oy) / s) - 1, -ring)  # from the bottom
+    y_hi_index = min(math.floor((y_m + radius_m - oy) / s) + 1, grid.rows - 1 + ring)
     found: list[Cell] = []
     for y_index in range(y_lo_index, y_hi_index + 1):
         row = grid.rows - 1 - y_index
@@ -111,6 +114,9 @@ def cells_meeting_disc(
 
 def grid_contact(grid: OccupancyGrid, x_m: float, y_m: float, radius_m: float) -> Contact | None:
     """The first blocked or off-map cell the closed footprint touches, or None."""
+    centre = grid.xy_to_cell(x_m, y_m)
+    if not grid.contains(centre):  # beyond the ring cells_meeting_disc looks at
+        return Contact("off_map", cell=centre)
     for row, col in cells_meeting_disc(grid, x_m, y_m, radius_m, on_map_only=False):
         if not grid.contains((row, col)):
             return Contact("off_map", cell=(row, col))

@@ -91,8 +91,7 @@ MAX_ROBOT_LIMIT = 1000.0
 """Largest value of any ``[robot]`` limit (m/s, rad/s, m/s², rad/s², m): far beyond a ground
 robot (the paper's drives at 1.5 m/s), small enough that no simulated number overflows."""
 
-MAX_SEED = 2**31 - 1
-"""Largest ``seed``: the planners' seed plus one per replan stays exact in every message."""
+from common.arguments import MAX_SEED  # noqa: E402  (one limit for files and arguments)
 
 PositiveFloat = Annotated[float, msgspec.Meta(gt=0)]
 NonNegativeFloat = Annotated[float, msgspec.Meta(ge=0)]

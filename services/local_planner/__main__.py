@@ -18,26 +18,11 @@ import argparse
 import sys
 from collections.abc import Sequence
 
+from common.arguments import non_negative_int, positive_float
 from common.bus import BusOptions, add_bus_arguments, options_from_args
 from common.service_main import service_main
 
 SERVICE = "local_planner"
-
-
-def _non_negative_int(text: str) -> int:
-    from antnav.navigate_command import non_negative_int
-
-    return non_negative_int(text)
-
-
-def _positive_float(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number > 0, got {text!r}") from None
-    if not value > 0 or value == float("inf"):
-        raise argparse.ArgumentTypeError(f"expected a finite number > 0, got {text!r}")
-    return value
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -66,11 +51,11 @@ def build_parser() -> argparse.ArgumentParser:
         help="algorithm asked of the global planner (default %(default)s)",
     )
     parser.add_argument(
-        "--seed", type=_non_negative_int, help="planning seed (default: the scenario's `seed`)"
+        "--seed", type=non_negative_int, help="planning seed (default: the scenario's `seed`)"
     )
     parser.add_argument(
         "--plan-timeout-s",
-        type=_positive_float,
+        type=positive_float,
         default=10.0,
         help="how long one plan query waits for its answer (default %(default)s)",
     )

@@ -63,6 +63,7 @@ from collections.abc import Callable, Sequence
 
 import zenoh
 
+from common.arguments import positive_float, positive_int
 from common.bus import (
     BusCounters,
     BusOptions,
@@ -105,28 +106,8 @@ WAITING_LOG_PERIOD_S = 5.0
 log = logging.getLogger("antnav.simulator")
 
 
-def _positive_float(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number > 0, got {text!r}") from None
-    if not (value > 0 and math.isfinite(value)):
-        raise argparse.ArgumentTypeError(f"expected a finite number > 0, got {text!r}")
-    return value
-
-
-def _positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"must be at least 1, got {value}")
-    return value
-
-
 def build_parser() -> argparse.ArgumentParser:
-    from antnav.navigate_command import non_negative_int
+    from common.arguments import non_negative_int
 
     parser = argparse.ArgumentParser(
         prog="python -m services.simulator",
@@ -146,19 +127,19 @@ def build_parser() -> argparse.ArgumentParser:
     mode.add_argument("--realtime", action="store_true", help="advance with the wall clock")
     parser.add_argument(
         "--speed",
-        type=_positive_float,
+        type=positive_float,
         default=1.0,
         help="realtime: simulated seconds per wall second (default %(default)s)",
     )
     parser.add_argument(
         "--deadline-s",
-        type=_positive_float,
+        type=positive_float,
         default=DEFAULT_DEADLINE_S,
         help="lockstep: wall time a tick waits for its command (default %(default)s)",
     )
     parser.add_argument(
         "--first-deadline-s",
-        type=_positive_float,
+        type=positive_float,
         default=DEFAULT_FIRST_DEADLINE_S,
         help="lockstep: the same for the probe and tick 0 (default %(default)s)",
     )
@@ -167,7 +148,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument(
         "--missions",
-        type=_positive_int,
+        type=positive_int,
         default=1,
         metavar="N",
         help="run the scenario N times back to back, each a new mission from tick 0 "

@@ -29,7 +29,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from antnav.cli import main
-from antnav.navigate_command import MAX_SEED
+from common.arguments import MAX_SEED
 from common.data import paper_map_path
 from sim import scenario as scenario_module
 
