@@ -372,9 +372,12 @@ class SimulatorService:
         self.outcome_pub.publish(outcome)
         return outcome
 
-    def _wait(self, predicate: Callable[[], bool], deadline_s: float) -> bool:
+    def _wait(
+        self, predicate: Callable[[], bool], deadline_s: float, *, while_alive: bool = True
+    ) -> bool:
         """Wait until ``predicate`` or ``deadline_s`` of wall time *while the local planner
-        is alive* has passed (or shutdown); True when the predicate holds."""
+        is alive* (any wall time, with ``while_alive=False``) has passed (or shutdown);
+        True when the predicate holds."""
         mailbox = self.mailbox
         remaining = deadline_s
         while not self.shutdown.is_set():
@@ -384,7 +387,7 @@ class SimulatorService:
                 if mailbox.changed.wait_for(predicate, timeout=step):
                     return True
                 alive = mailbox.planner_alive
-            if alive:
+            if alive or not while_alive:
                 remaining -= time.perf_counter() - began
             if remaining <= 0:
                 return bool(predicate())
@@ -445,7 +448,8 @@ class SimulatorService:
                     self.publish_tick(msgs)
                     continue
                 if tick in mailbox.commands:  # the command is in; its status is due
-                    self._wait(answered, STATUS_GRACE_S)
+                    # on the wall clock: a planner killed between the two never sends it
+                    self._wait(answered, STATUS_GRACE_S, while_alive=False)
                 break
             if answered():
                 self.answer_ms.append(1000.0 * (time.perf_counter() - published))
