@@ -17,11 +17,12 @@ def run(args: argparse.Namespace) -> int:
     from antnav.recording_plot import plot_recording
 
     record = up_command.default_recording_path(Path(args.scenario).stem)
-    up_args = argparse.Namespace(
-        scenario=args.scenario, lockstep=True, realtime=False, record=str(record),
-        no_record=False, until_done=True, planner="improved", seed=None, restart=False,
-        namespace="antnav", port=None, timeout_s=None, log_dir=None, json=False, quiet=False,
-    )  # fmt: skip
+    # `antnav up`'s own parser fills every option it has (new ones included) with its default
+    up_parser = argparse.ArgumentParser(prog="antnav up")
+    up_command.add_arguments(up_parser)
+    up_args = up_parser.parse_args(
+        ["--scenario", args.scenario, "--lockstep", "--record", str(record)]
+    )
     status = up_command.run(up_args)
     png = plot_recording(record, Path(args.out) / f"{record.stem}.png")
     print(f"plot                  {png}")

@@ -381,21 +381,10 @@ class DWAPlanner:
         v = _toward(pose.v, v_target, limits.accel_mps2 * dt, limits.decel_mps2 * dt)
         w = _toward(pose.w, w_target, limits.yaw_accel_rps2 * dt, limits.yaw_accel_rps2 * dt)
         self._pending_plan = plan
-        return DWAResult(
-            v_mps=v,
-            w_rps=w,
-            admissible=True,
-            trajectory=self._poses(pose, v, w),
-            samples_evaluated=samples,
-            admissible_count=0,
-            raw_scores=TermScores(),
-            normalised_scores=TermScores(),
-            total_score=0.0,
-            collision_distance_m=collision_m,
-            evasive=threatened,
-            threatened=threatened,
-            continued=True,
-        )
+        return replace(
+            self._unscored_result(pose, v, w, samples, collision_m),
+            admissible=True, evasive=threatened, threatened=threatened, continued=True,
+        )  # fmt: skip
 
     def _commit(self, result: DWAResult) -> None:
         """Remember the braking plan that made ``result`` passively safe.
@@ -603,6 +592,12 @@ class DWAPlanner:
 
     def _braking_result(self, pose: Pose, samples: int, collision_m: float) -> DWAResult:
         v_mps, w_rps = braking_command(pose.v, pose.w, self.limits, self.config.control_period_s)
+        return self._unscored_result(pose, v_mps, w_rps, samples, collision_m)
+
+    def _unscored_result(
+        self, pose: Pose, v_mps: float, w_rps: float, samples: int, collision_m: float
+    ) -> DWAResult:
+        """A command no critic chose (braking, a kept or searched plan): zero scores."""
         return DWAResult(
             v_mps=v_mps,
             w_rps=w_rps,
