@@ -34,6 +34,7 @@ import math
 from dataclasses import dataclass, field
 from typing import Literal
 
+import msgspec
 import numpy as np
 
 from common.geometry import segment_is_clear
@@ -89,6 +90,33 @@ def sensing_speed_limit_mps(
     # v² + 2·v_o·v − 2·a·reach = 0
     v = -obstacle_speed_mps + math.sqrt(obstacle_speed_mps**2 + 2.0 * a * reach_m)
     return min(limits.max_speed_mps, max(v, 0.0))
+
+
+def passage_margin_m(cell_size_m: float, radius_m: float, margin_m: float) -> float:
+    """The safety margin a one-cell passage leaves room for: at most half its slack.
+
+    A pose collides within radius + margin of an obstacle (``SAFETY_MARGIN_M``), and
+    the centre line of a one-cell passage is cell/2 from both walls, so with small
+    cells or a large footprint the margin alone closes every such passage (0.5 m
+    cells, a 0.15 m robot: 0.25 m = 0.25 m).  Decision: the margin shrinks to half
+    the slack, (cell/2 − radius)/2, never below 1 cm, and the speed follows it
+    (:func:`margin_speed_limit_mps`).  For the paper's 1 m cells and point robot
+    the margin stays 0.1 m.
+    """
+    slack_m = 0.5 * cell_size_m - radius_m
+    return min(margin_m, max(0.5 * slack_m, 0.01))
+
+
+def margin_speed_limit_mps(
+    margin_m: float, step_s: float, obstacle_speed_mps: float = ASSUMED_OBSTACLE_SPEED_MPS
+) -> float:
+    """The speed at which poses checked every ``step_s`` still cover the swept path.
+
+    Between two checked poses the robot and an obstacle close in by at most
+    (v + v_o)·Δt, so a point between them is within (v + v_o)·Δt/2 of a checked
+    pose: the margin covers it for v ≤ 2·margin/Δt − v_o (see ``SAFETY_MARGIN_M``).
+    """
+    return max(2.0 * margin_m / step_s - obstacle_speed_mps, 0.1)
 
 
 RECOVERY_DISTANCE_M = 0.5
@@ -215,11 +243,18 @@ class Navigator:
     _blocked_since_s: float | None = None
     _awaiting_plan: bool = False
     _recovery_heading_rad: float | None = None
+    _margin_speed_mps: float | None = None
     _recovery_from_xy: tuple[float, float] | None = None
     _stall_xy: tuple[float, float] | None = None
     _stalls: int = 0
 
     def __post_init__(self) -> None:
+        margin_m = passage_margin_m(
+            self.static_grid.cell_size_m, self.limits.radius_m, self.config.safety_margin_m
+        )
+        if margin_m < self.config.safety_margin_m:
+            self.config = msgspec.structs.replace(self.config, safety_margin_m=margin_m)
+            self._margin_speed_mps = margin_speed_limit_mps(margin_m, self.config.rollout_step_s)
         self.planner = DWAPlanner(self.config, self.limits)
         self.known_grid = self.static_grid
 
@@ -328,11 +363,14 @@ class Navigator:
         return NavCommand(result.v_mps, result.w_rps, "following", dwa=result)
 
     def _speed_limit_mps(self) -> float | None:
-        if self.detection_radius_m is None:
-            return None
-        return sensing_speed_limit_mps(
-            self.detection_radius_m, self.limits, self.config.safety_margin_m
-        )
+        limits = [] if self._margin_speed_mps is None else [self._margin_speed_mps]
+        if self.detection_radius_m is not None:
+            limits.append(
+                sensing_speed_limit_mps(
+                    self.detection_radius_m, self.limits, self.config.safety_margin_m
+                )
+            )
+        return min(limits) if limits else None
 
     def _visible_target(self, pose: Pose) -> tuple[float, float]:
         """The tracker's target, or for the traditional DWA's look-ahead the farthest

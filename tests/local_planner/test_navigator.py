@@ -131,3 +131,19 @@ def test_the_sensing_speed_limit_stops_the_robot_within_the_detection_radius() -
     assert v == pytest.approx(1.128, abs=1e-3)
     assert sensing_speed_limit_mps(5.0, limits, 0.1) == limits.max_speed_mps  # far enough
     assert sensing_speed_limit_mps(0.05, limits, 0.1) == 0.0
+
+
+def test_the_safety_margin_gives_way_in_one_cell_passages_and_the_speed_follows() -> None:
+    from services.local_planner.navigator import margin_speed_limit_mps, passage_margin_m
+
+    assert passage_margin_m(1.0, 0.0, 0.1) == 0.1  # the paper: unchanged
+    assert passage_margin_m(0.5, 0.15, 0.1) == pytest.approx(0.05)  # half the 0.1 m slack
+    assert passage_margin_m(0.5, 0.3, 0.1) == 0.01  # a robot wider than the cell: floor
+    # poses checked every 0.1 s cover the swept path: (v + 0.5)·0.1/2 ≤ 0.05 → v ≤ 0.5
+    assert margin_speed_limit_mps(0.05, 0.1) == pytest.approx(0.5)
+    grid = OccupancyGrid(np.zeros((10, 10), dtype=np.bool_), cell_size_m=0.5)
+    nav = Navigator(grid, (9, 9), RobotLimits(radius_m=0.15), DWAConfig.improved())
+    assert nav.config.safety_margin_m == pytest.approx(0.05)
+    assert nav.planner.config.safety_margin_m == pytest.approx(0.05)
+    paper = Navigator(grid_with_block(), (0, 9), RobotLimits(), DWAConfig.improved())
+    assert paper.config.safety_margin_m == 0.1 and paper._speed_limit_mps() is None
