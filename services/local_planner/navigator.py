@@ -269,6 +269,8 @@ class Navigator:
         """Adopt a new global cell path (start..goal) from the global planner."""
         self.global_path = list(path)
         nodes = prune_path(self.known_grid.blocked, path) if self.improved else list(path)
+        if self.improved and self.limits.radius_m > 0.0:
+            nodes = self._fit_footprint(nodes, list(path))
         self.followed_nodes = nodes
         nodes_xy = np.array([self.static_grid.cell_center_xy(c) for c in nodes], dtype=float)
         self._global_xy = np.array([self.static_grid.cell_center_xy(c) for c in path], dtype=float)
@@ -283,6 +285,48 @@ class Navigator:
         self._blocked_since_s = None
         if pose is not None:
             self._progress = _Progress((pose.x, pose.y), time_s)
+
+    def _fit_footprint(self, nodes: list[Cell], path: list[Cell]) -> list[Cell]:
+        """Pruned nodes whose segments the robot's footprint fits along.
+
+        Redundant-node deletion (section 4.2.1) tests segments for a point: an
+        any-angle segment may graze a blocked corner, which a robot of radius r
+        cannot follow.  Decision: a segment that passes closer than r to a blocked
+        cell is replaced by the global path between its ends, pruned greedily with
+        the same test (a node kept only where the straight line on would graze).
+        """
+        field = self.planner.clearance_field(self.known_grid)
+        r = self.limits.radius_m
+
+        def fits(a: Cell, b: Cell) -> bool:
+            (xa, ya), (xb, yb) = (
+                self.static_grid.cell_center_xy(a),
+                self.static_grid.cell_center_xy(b),
+            )
+            return segment_has_room(field, xa, ya, xb, yb, r)
+
+        def nearest(cell: Cell) -> int:
+            return min(range(len(path)), key=lambda i: math.dist(path[i], cell))
+
+        fitted = [nodes[0]]
+        for a, b in itertools.pairwise(nodes):
+            if fits(a, b):
+                fitted.append(b)
+                continue
+            # this segment grazes an obstacle: follow the global path from a to b instead,
+            # keeping its nodes only where the straight line on would graze
+            i, end = nearest(a), nearest(b)
+            if fitted[-1] != path[i]:
+                fitted.append(path[i])
+            while i < end:
+                j = i + 1
+                while j < end and fits(path[i], path[j + 1]):
+                    j += 1
+                fitted.append(path[j])
+                i = j
+            if fitted[-1] != b:
+                fitted.append(b)
+        return fitted
 
     def initial_heading_rad(self, start_xy: tuple[float, float]) -> float:
         """Eq 4.4: the heading toward the first sub-goal of the pruned path."""

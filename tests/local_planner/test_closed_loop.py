@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import msgspec
 import pytest
 
 from antnav.navigation import navigate
@@ -63,3 +64,13 @@ def test_traditional_dwa_crosses_the_squares_lane_on_phases_that_once_failed(
     outcome = navigate(scenario, "traditional", seed=k)
     assert outcome.collisions == 0, what
     assert outcome.reached, f"{what}: {outcome.reason}"
+
+
+def test_the_improved_dwa_follows_pruned_paths_its_footprint_fits_along() -> None:
+    """A 0.3 m robot on the 30×30 map: any-angle pruned segments that graze a corner
+    are replaced by the global path there (before: stuck at the first corner, 5/5 phases)."""
+    scenario = load_scenario(SCENARIO_DIR / "paper-30x30-dynamic.toml")
+    robot = msgspec.structs.replace(scenario.robot, radius_m=0.3)
+    outcome = navigate(msgspec.structs.replace(scenario, robot=robot), "improved")
+    assert outcome.collisions == 0, outcome.reason
+    assert outcome.reached, outcome.reason
