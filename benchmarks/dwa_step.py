@@ -9,11 +9,17 @@ reference rollout.  Times are medians of repeated steps after a warm-up.
 The last column compares the numba time per trajectory with PythonRobotics'
 ``dynamic_window_approach.py``, quoted at ≈36 ms per step for ≈400
 trajectories (≈90 µs per trajectory; /work/shared/STYLE.md); the target is at
-least 30× faster per trajectory.
+least 30× faster per trajectory.  With ``--pythonrobotics FILE`` (a copy of
+that file; it is not part of antnav) its ``dwa_control`` is timed side by side
+instead, on the same map (blocked cells and moving obstacles as its point
+obstacles), window resolutions chosen for the same number of trajectories.
 """
 
 from __future__ import annotations
 
+import argparse
+import importlib.util
+import math
 import platform
 import statistics
 import time
@@ -65,7 +71,39 @@ def median_step_s(step: Callable[[], object], repeats: int) -> float:
     return statistics.median(times)
 
 
-def main() -> None:
+def pythonrobotics_step_s(
+    module_path: str, grid: OccupancyGrid, moving: list[MovingObstacleEstimate], pose: Pose,
+    trajectories: int, repeats: int,
+) -> tuple[float, int]:  # fmt: skip
+    """(median ``dwa_control`` time, trajectories it evaluated) for about ``trajectories``."""
+    spec = importlib.util.spec_from_file_location("pythonrobotics_dwa", module_path)
+    assert spec is not None and spec.loader is not None
+    dwa = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(dwa)
+    config = dwa.Config()
+    config.robot_radius = 0.1
+    side = max(2, round(math.sqrt(trajectories)))
+    config.v_reso = 2.0 * config.max_accel * config.dt / side
+    config.yawrate_reso = 2.0 * config.max_dyawrate * config.dt / side
+    cells = [grid.cell_center_xy((int(r), int(c))) for r, c in np.argwhere(grid.blocked)]
+    ob = np.array(cells + [(m.x, m.y) for m in moving], dtype=float)
+    x = np.array([pose.x, pose.y, pose.theta, 0.5, 0.0])
+    u = np.array([0.5, 0.0])
+    window = dwa.calc_dynamic_window(x, config)
+    count = len(np.arange(window[0], window[1], config.v_reso)) * len(
+        np.arange(window[2], window[3], config.yawrate_reso)
+    )
+    step_s = median_step_s(lambda: dwa.dwa_control(x.copy(), u, config, (18.5, 18.5), ob), repeats)
+    return step_s, count
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(prog="python -m benchmarks.dwa_step")
+    parser.add_argument(
+        "--pythonrobotics", metavar="FILE",
+        help="PythonRobotics' dynamic_window_approach.py, timed side by side",
+    )  # fmt: skip
+    args = parser.parse_args(argv)
     warm_up()
     grid, moving, pose, path_nodes = scene()
     limits = RobotLimits()
@@ -98,10 +136,18 @@ def main() -> None:
         )
         fast_us = fast_s * 1e6 / count
         slow_us = slow_s * 1e6 / count
+        theirs_us = PYTHONROBOTICS_US_PER_TRAJECTORY
+        measured = ""
+        if args.pythonrobotics:
+            theirs_s, theirs_count = pythonrobotics_step_s(
+                args.pythonrobotics, grid, moving, pose, count, REFERENCE_REPEATS
+            )
+            theirs_us = theirs_s * 1e6 / theirs_count
+            measured = f" ({theirs_count} in {theirs_s * 1e3:.1f} ms)"
         print(
             f"| {count} | {fast_s * 1e3:.3f} | {fast_us:.2f} | {slow_s * 1e3:.1f} "
             f"| {slow_us:.1f} | {slow_s / fast_s:.0f}× "
-            f"| {PYTHONROBOTICS_US_PER_TRAJECTORY / fast_us:.0f}× |"
+            f"| {theirs_us / fast_us:.0f}×{measured} |"
         )
 
 

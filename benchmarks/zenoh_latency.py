@@ -57,6 +57,7 @@ import zenoh
 from antnav.launcher import SERVICE_ORDER, Deployment
 from antnav.navigate_command import resolve_scenario
 from antnav.navigation import navigate
+from antnav.up_command import add_arguments as add_up_arguments
 from antnav.up_command import service_arguments
 from benchmarks.zenoh_echo import SERVICE as ECHO_SERVICE
 from benchmarks.zenoh_echo import ping_key, pong_key
@@ -256,7 +257,9 @@ def run_zenoh_mission(
         open_local_hub(namespace=namespace) as hub,
     ):
         topics = hub.bus.topics
-        args = argparse.Namespace(seed=None, realtime=False, planner=planner)
+        up_parser = argparse.ArgumentParser(prog="antnav up")
+        add_up_arguments(up_parser)
+        args = up_parser.parse_args(["--planner", planner])
         recording = Path(tmp) / "run.mcap" if record else None
         deployment = Deployment.build(
             hub.bus.cli_args(),

@@ -461,8 +461,11 @@ class DWAPlanner:
         delaying = threatened = False
         if packed.shape[0]:
             # Passive safety first: prefer commands after which braking is not run into.
-            contact_s = self._plan_contact_s(pose, field, packed, v_mps, w_rps, collision_m)
-            safe = candidates[np.isinf(contact_s[candidates])]
+            # the admissible samples first: the others only matter when none is safe
+            contact_s = self._plan_contact_s(
+                pose, field, packed, v_mps[candidates], w_rps[candidates], collision_m
+            )
+            safe = candidates[np.isinf(contact_s)]
             if safe.size:
                 candidates = safe
             else:
@@ -474,6 +477,7 @@ class DWAPlanner:
                 if not threatened:
                     candidates = candidates[:0]  # stopping is safe: brake
                 else:  # stopping is no escape: delay the contact longest (out of the way)
+                    contact_s = self._plan_contact_s(pose, field, packed, v_mps, w_rps, collision_m)
                     latest = float(contact_s.max())
                     if latest > brake_now_s:
                         candidates = np.flatnonzero(contact_s >= latest - 1e-9)

@@ -492,6 +492,7 @@ def _contact_time_kernel(
     n = v_mps.shape[0]
     contact = np.full(n, math.inf)
     for i in range(n):
+        static = math.inf
         v = start_v_mps if ramp else v_mps[i]
         w = start_w_rps if ramp else w_rps[i]
         x = x0_m
@@ -507,19 +508,22 @@ def _contact_time_kernel(
             elif ramp:  # toward the held command at the acceleration limits
                 v = _ramp(v, v_mps[i], accel_mps2 * step_s, decel_mps2 * step_s)
                 w = _ramp(w, w_rps[i], yaw_decel_rps2 * step_s, yaw_decel_rps2 * step_s)
-            turn = w * step_s
-            chord = v * step_s
-            if abs(w) >= STRAIGHT_YAW_RATE_RPS:
-                chord *= math.sin(0.5 * turn) / (0.5 * turn)
-            x += chord * math.cos(theta + 0.5 * turn)
-            y += chord * math.sin(theta + 0.5 * turn)
-            theta += turn
-            clearance = static_clearance_m(
-                x, y, origin_x_m, origin_y_m, cell_size_m, rows, cols, horizon_m,
-                cell_blocked, cell_floor_m, candidate_start, candidate_x_m, candidate_y_m,
-                horizon_m,
-            )  # fmt: skip
-            clearance = moving_clearance_m(x, y, k * step_s, moving, clearance, growth_horizon_s)
+            standing = v == 0.0 and w == 0.0
+            if not standing or k == 1:
+                turn = w * step_s
+                chord = v * step_s
+                if abs(w) >= STRAIGHT_YAW_RATE_RPS:
+                    chord *= math.sin(0.5 * turn) / (0.5 * turn)
+                x += chord * math.cos(theta + 0.5 * turn)
+                y += chord * math.sin(theta + 0.5 * turn)
+                theta += turn
+                static = static_clearance_m(
+                    x, y, origin_x_m, origin_y_m, cell_size_m, rows, cols, horizon_m,
+                    cell_blocked, cell_floor_m, candidate_start, candidate_x_m, candidate_y_m,
+                    horizon_m,
+                )  # fmt: skip
+            # standing still: the pose, so the static clearance, stays what it was
+            clearance = moving_clearance_m(x, y, k * step_s, moving, static, growth_horizon_s)
             if clearance <= collision_distance_m:
                 contact[i] = k * step_s
                 break
