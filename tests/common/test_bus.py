@@ -9,7 +9,6 @@ from __future__ import annotations
 import argparse
 import json
 import logging
-import os
 import queue
 import re
 import signal
@@ -50,6 +49,7 @@ from common.bus import (
 )
 from common.messages import MessageError, Odometry, Time, encode
 from common.topics import Topics
+from tests.proc_sockets import LISTEN, LOOPBACK_HEX, inet_sockets
 
 REPO_ROOT = Path(__file__).resolve().parents[2]
 ODOM = Odometry(stamp=Time(sec=1, nsec=5), tick=10, x=1.0, y=2.0, theta=0.5, v=0.3, w=0.0)
@@ -405,43 +405,18 @@ def test_a_hub_with_a_config_file_takes_its_settings_but_stays_a_router_on_its_p
 # --- what listens where -------------------------------------------------------------------
 
 
-def _my_sockets() -> set[tuple[str, str, str]]:
-    """(protocol, local address hex, state hex) of every inet socket this process owns."""
-    inodes = set()
-    for fd in os.listdir("/proc/self/fd"):
-        try:
-            target = os.readlink(f"/proc/self/fd/{fd}")
-        except OSError:
-            continue
-        if target.startswith("socket:["):
-            inodes.add(target[len("socket:[") : -1])
-    found = set()
-    for proto in ("tcp", "tcp6", "udp", "udp6"):
-        with open(f"/proc/self/net/{proto}") as table:
-            next(table)
-            for line in table:
-                fields = line.split()
-                if fields[9] in inodes:
-                    found.add((proto, fields[1], fields[3]))
-    return found
-
-
-LISTEN = "0A"
-LOOPBACK_HEX = "0100007F"  # 127.0.0.1 as /proc/net/tcp prints it
-
-
 @pytest.mark.skipif(not Path("/proc/self/net/tcp").exists(), reason="needs Linux /proc")
 def test_default_sessions_listen_on_127_0_0_1_only_and_open_no_udp(hub: LocalHub) -> None:
-    before = _my_sockets()
+    before = inet_sockets()
     with open_session(hub.bus.client_options()):
-        client_new = _my_sockets() - before
+        client_new = inet_sockets() - before
     with open_session(BusOptions(hub.bus.namespace, connect=(hub.bus.endpoint,), mode="peer")):
-        peer_new = _my_sockets() - before
+        peer_new = inet_sockets() - before
     mesh = BusOptions(hub.bus.namespace, mesh=f"tcp/127.0.0.1:{free_tcp_port()}")
     with open_session(mesh):  # the meeting point
-        meeting_new = _my_sockets() - before
+        meeting_new = inet_sockets() - before
         with open_session(mesh):  # a peer joining it
-            mesh_new = _my_sockets() - before
+            mesh_new = inet_sockets() - before
     assert not [s for s in client_new if s[2] == LISTEN]
     listening = [s for s in peer_new if s[2] == LISTEN]
     assert len(listening) == 1 and listening[0][0] == "tcp"

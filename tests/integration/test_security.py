@@ -15,7 +15,6 @@ credentials, a wrong password, or credentials without the right (``observer``,
 from __future__ import annotations
 
 import json
-import os
 import subprocess
 import sys
 import threading
@@ -54,6 +53,7 @@ from common.messages import (
 from common.recording import inspect_recording
 from common.security import SecureProfile, client_config, write_secure_profile
 from common.topics import SERVICE_NAMES, Topics
+from tests.proc_sockets import LISTEN, LOOPBACK_HEX, inet_sockets
 from tests.services.helpers import collect, is_alive, run_service
 
 REPO = Path(__file__).resolve().parents[2]
@@ -100,29 +100,6 @@ needs_proc = pytest.mark.skipif(
 
 
 # --- sockets, from /proc -----------------------------------------------------------------
-
-LISTEN = "0A"
-LOOPBACK_HEX = "0100007F"  # 127.0.0.1 as /proc/net/tcp prints it
-
-
-def _inet_sockets(pid: int) -> set[tuple[str, str, str]]:
-    """(protocol, local address hex, state hex) of every inet socket process ``pid`` has."""
-    inodes = set()
-    for fd in os.listdir(f"/proc/{pid}/fd"):
-        try:
-            target = os.readlink(f"/proc/{pid}/fd/{fd}")
-        except OSError:
-            continue
-        if target.startswith("socket:["):
-            inodes.add(target[len("socket:[") : -1])
-    found = set()
-    for proto in ("tcp", "tcp6", "udp", "udp6"):
-        with open(f"/proc/{pid}/net/{proto}") as table:
-            next(table)
-            for fields in map(str.split, table):
-                if fields[9] in inodes:
-                    found.add((proto, fields[1], fields[3]))
-    return found
 
 
 def _not_loopback_tcp(sockets: set[tuple[str, str, str]]) -> list[tuple[str, str, str]]:
@@ -189,7 +166,7 @@ def test_every_service_of_the_default_mesh_uses_127_0_0_1_only_and_no_udp(
         wait_for_services(session, Topics(namespace), SERVICE_NAMES, STARTUP_TIMEOUT_S)
         for service in services.values():
             assert service.running(), _tails(services)
-            sockets = _inet_sockets(service.pid or 0)
+            sockets = inet_sockets(service.pid or 0)
             assert sockets, f"{service.name} has no socket"
             assert not _not_loopback_tcp(sockets), f"{service.name}: {sockets}"
             listening = [s for s in sockets if s[2] == LISTEN]
@@ -393,7 +370,7 @@ def test_only_the_local_planner_moves_the_robot_and_only_the_map_server_sets_the
         }
         wait_for_services(hub.session, topics, list(services), STARTUP_TIMEOUT_S)
         for name, service in services.items():  # clients of the router: no listener at all
-            sockets = _inet_sockets(service.process.pid)
+            sockets = inet_sockets(service.process.pid)
             assert sockets and not _not_loopback_tcp(sockets), f"{name}: {sockets}"
             assert not [s for s in sockets if s[2] == LISTEN], f"{name} listens: {sockets}"
         legit_map = maps.wait_for(lambda m: len(m) >= 1, WAIT_S)[0]
