@@ -83,8 +83,9 @@ TURN_BACK_HORIZON_S = 3.0
 only: besides going on at its observed velocity, each obstacle may turn back
 now (a back-and-forth route ends), and that second prediction is held for 3 s.
 A robot may then not come to rest in an obstacle's lane right behind it.
-Measured on 40 random scenarios on the 20×20 map (1–3 obstacles on short
-back-and-forth routes across the path): the traditional DWA's collisions went
+Measured during development on 40 random scenarios on the 20×20 map (1–3
+obstacles on short back-and-forth routes across the path; an earlier draw of
+``benchmarks.random_scenarios``' recipe): the traditional DWA's collisions went
 from 1 to 0 at the same success rate; 9 s (the whole braking plan) made lanes
 uncrossable from a standstill (6 more runs stuck)."""
 

@@ -106,8 +106,8 @@ def moving_way_critic(
 
     Decision: only the way *ahead*.  Counting the way behind too (an obstacle
     on a back-and-forth route comes back) kept the traditional DWA waiting at
-    the edge of the square's lane on the 20×20 map for the whole run in 6 of
-    30 phases, since the lane is never clear both ways; crossing behind an
+    the edge of the square's lane on the 20×20 map until it gave up in 5 of 30
+    phases, since the lane is never clear both ways; crossing behind an
     obstacle is left to the passive-safety test, which sees a reversal the
     period it happens.
     """

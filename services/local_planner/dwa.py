@@ -56,6 +56,7 @@ from services.local_planner.rollout import (
     contact_times_s,
     pack_moving,
     pose_clearance_m,
+    ramp_step,
     rollout,
 )
 from services.local_planner.window import (
@@ -76,7 +77,7 @@ it moves out of the obstacle's way — with the most room; otherwise it brakes."
 ESCAPE_V_SAMPLES = 7
 ESCAPE_W_SAMPLES = 9
 ESCAPE_HOLDS_S = (1.0, 2.0, 3.0)
-"""The escape search (see :meth:`DWAPlanner._escape_plans`): 7 × 9 target
+"""The escape search (see :meth:`DWAPlanner._escape_plan_grid`): 7 × 9 target
 velocities over the whole (v, w) range, each held 1, 2 or 3 s: 189 plans,
 only evaluated when nothing in the window is safe."""
 
@@ -128,15 +129,7 @@ class DWAResult:
     continued: bool = False
     """True when the command follows a remembered or searched braking plan
     rather than a window sample (see :meth:`DWAPlanner._commit` and
-    :meth:`DWAPlanner._escape_plans`)."""
-
-
-def _toward(value: float, target: float, up_step: float, down_step: float) -> float:
-    """``value`` one period toward ``target`` (``up_step`` away from zero, else ``down_step``)."""
-    step = up_step if abs(target) > abs(value) else down_step
-    if abs(target - value) <= step:
-        return target
-    return value + math.copysign(step, target - value)
+    :meth:`DWAPlanner._escape_plan_grid`)."""
 
 
 def initial_heading(
@@ -247,6 +240,7 @@ class DWAPlanner:
         self._commitment: tuple[float, float, int] | None = None
         """(v, w, hold steps left) of the last passively safe braking plan."""
         self._pending_plan: tuple[float, float, int] | None = None
+        self._escape_plans = self._escape_plan_grid()
 
     def clearance_field(self, grid: OccupancyGrid) -> ClearanceField:
         """The (cached) clearance field of ``grid``."""
@@ -302,20 +296,19 @@ class DWAPlanner:
         if result.threatened or not result.admissible:
             field = self.clearance_field(known_blocked_grid)
             packed = pack_moving(moving)
-            collision_m = self.collision_distance_m(pose_clearance_m(field, packed, pose.x, pose.y))
+            collision_m = result.collision_distance_m
             plans = [self._commitment] if self._commitment is not None else []
             if result.threatened:
-                plans += self._escape_plans()
+                plans += self._escape_plans
             contact = self._plan_contacts(pose, field, packed, collision_m, plans)
             if contact.size:
                 best = int(np.argmax(contact))  # the first never-touched plan, else the latest
-                fallback = self._plan_contact_s(
+                # a never-touched plan always beats braking; a merely later contact
+                # only when a moving obstacle is the threat (a wall is not outrun)
+                later = result.threatened and contact[best] > self._plan_contact_s(
                     pose, field, packed, np.array([result.v_mps]), np.array([result.w_rps]),
                     collision_m, hold_steps=0 if not result.admissible else None, ramp=True,
                 )[0]  # fmt: skip
-                # a never-touched plan always beats braking; a merely later contact
-                # only when a moving obstacle is the threat (a wall is not outrun)
-                later = result.threatened and contact[best] > fallback
                 if math.isinf(contact[best]) or later:
                     result = self._plan_result(
                         pose, plans[best], collision_m, result.samples_evaluated,
@@ -324,7 +317,7 @@ class DWAPlanner:
         self._commit(result)
         return result
 
-    def _escape_plans(self) -> list[tuple[float, float, int]]:
+    def _escape_plan_grid(self) -> list[tuple[float, float, int]]:
         """Plans (v, w, hold steps) over the whole velocity space, for an escape.
 
         Decision (beyond the paper): when no sample of the dynamic window is
@@ -374,12 +367,12 @@ class DWAPlanner:
         samples: int,
         threatened: bool,
     ) -> DWAResult:
-        """The first command of a ramping plan (see :meth:`_escape_plans`)."""
+        """The first command of a ramping plan (see :meth:`_escape_plan_grid`)."""
         cfg, limits = self.config, self.limits
         dt = cfg.control_period_s
         v_target, w_target, _ = plan
-        v = _toward(pose.v, v_target, limits.accel_mps2 * dt, limits.decel_mps2 * dt)
-        w = _toward(pose.w, w_target, limits.yaw_accel_rps2 * dt, limits.yaw_accel_rps2 * dt)
+        v = ramp_step(pose.v, v_target, limits.accel_mps2 * dt, limits.decel_mps2 * dt)
+        w = ramp_step(pose.w, w_target, limits.yaw_accel_rps2 * dt, limits.yaw_accel_rps2 * dt)
         self._pending_plan = plan
         return replace(
             self._unscored_result(pose, v, w, samples, collision_m),

@@ -243,7 +243,8 @@ class Navigator:
     _blocked_since_s: float | None = None
     _awaiting_plan: bool = False
     _recovery_heading_rad: float | None = None
-    _margin_speed_mps: float | None = None
+    _speed_cap_mps: float | None = None
+    """The sensing and narrow-passage speed limits, whichever is lower (None: none)."""
     _recovery_from_xy: tuple[float, float] | None = None
     _stall_xy: tuple[float, float] | None = None
     _stalls: int = 0
@@ -252,9 +253,13 @@ class Navigator:
         margin_m = passage_margin_m(
             self.static_grid.cell_size_m, self.limits.radius_m, self.config.safety_margin_m
         )
+        caps = []
         if margin_m < self.config.safety_margin_m:
             self.config = msgspec.structs.replace(self.config, safety_margin_m=margin_m)
-            self._margin_speed_mps = margin_speed_limit_mps(margin_m, self.config.rollout_step_s)
+            caps.append(margin_speed_limit_mps(margin_m, self.config.rollout_step_s))
+        if self.detection_radius_m is not None:
+            caps.append(sensing_speed_limit_mps(self.detection_radius_m, self.limits, margin_m))
+        self._speed_cap_mps = min(caps) if caps else None
         self.planner = DWAPlanner(self.config, self.limits)
         self.known_grid = self.static_grid
 
@@ -377,7 +382,7 @@ class Navigator:
             return self._stalled(pose)
         if self._recovery_heading_rad is not None:
             if sensed.moving:  # a moving obstacle near: the DWA's passive safety decides
-                self._recovery_heading_rad = None
+                self._end_recovery()
             else:
                 turn = self._recovery_turn(pose)
                 if turn is not None:
@@ -394,7 +399,7 @@ class Navigator:
             sensed.moving,
             target_xy,
             self._path_tracker.nodes_ahead(),
-            max_speed_mps=0.0 if error > ROTATE_IN_PLACE_RAD else self._speed_limit_mps(),
+            max_speed_mps=0.0 if error > ROTATE_IN_PLACE_RAD else self._speed_cap_mps,
             goal_xy=self.goal_xy() if DELTA_T_TO_GOAL else None,
         )
         if not result.admissible:
@@ -405,16 +410,6 @@ class Navigator:
             return NavCommand(result.v_mps, result.w_rps, "braking", dwa=result)
         self._blocked_since_s = None
         return NavCommand(result.v_mps, result.w_rps, "following", dwa=result)
-
-    def _speed_limit_mps(self) -> float | None:
-        limits = [] if self._margin_speed_mps is None else [self._margin_speed_mps]
-        if self.detection_radius_m is not None:
-            limits.append(
-                sensing_speed_limit_mps(
-                    self.detection_radius_m, self.limits, self.config.safety_margin_m
-                )
-            )
-        return min(limits) if limits else None
 
     def _visible_target(self, pose: Pose) -> tuple[float, float]:
         """The tracker's target, or for the traditional DWA's look-ahead the farthest
@@ -458,6 +453,7 @@ class Navigator:
                     "replans and recovery turns"
                 ),
             )  # fmt: skip
+        self._end_recovery()
         self._recovery_heading_rad = self.escape_heading_rad(pose.x, pose.y)
         return self._request_replan(pose, "no progress")
 
@@ -497,12 +493,16 @@ class Navigator:
         end_x = pose.x + max(left_m, 0.0) * math.cos(heading)
         end_y = pose.y + max(left_m, 0.0) * math.sin(heading)
         if left_m <= 0.0 or not segment_has_room(field, pose.x, pose.y, end_x, end_y, margin_m):
-            self._recovery_heading_rad = self._recovery_from_xy = None
+            self._end_recovery()
             return None
         # as fast as still stops within what is left of the back-off
         v_stop = math.sqrt(2.0 * limits.decel_mps2 * left_m)
         v = min(RECOVERY_SPEED_MPS, v_stop, pose.v + limits.accel_mps2 * dt)
         return NavCommand(max(0.0, v), w, "recovering")
+
+    def _end_recovery(self) -> None:
+        """Both phases over (or cut short): the next recovery starts with its turn."""
+        self._recovery_heading_rad = self._recovery_from_xy = None
 
     def _request_replan(self, pose: Pose, reason: str) -> NavCommand:
         if self.replans >= MAX_REPLANS:

@@ -450,7 +450,7 @@ def pose_clearance_m(
 
 
 @njit(cache=True, inline="always")
-def _ramp(value: float, target: float, up_step: float, down_step: float) -> float:
+def ramp_step(value: float, target: float, up_step: float, down_step: float) -> float:
     """``value`` one step toward ``target`` (``up_step`` away from zero, else ``down_step``)."""
     step = up_step if abs(target) > abs(value) else down_step
     if abs(target - value) <= step:
@@ -506,8 +506,8 @@ def _contact_time_kernel(
                 else:
                     w = 0.0
             elif ramp:  # toward the held command at the acceleration limits
-                v = _ramp(v, v_mps[i], accel_mps2 * step_s, decel_mps2 * step_s)
-                w = _ramp(w, w_rps[i], yaw_decel_rps2 * step_s, yaw_decel_rps2 * step_s)
+                v = ramp_step(v, v_mps[i], accel_mps2 * step_s, decel_mps2 * step_s)
+                w = ramp_step(w, w_rps[i], yaw_decel_rps2 * step_s, yaw_decel_rps2 * step_s)
             standing = v == 0.0 and w == 0.0
             if not standing or k == 1:
                 turn = w * step_s

@@ -82,6 +82,31 @@ def test_after_no_progress_the_robot_replans_turns_away_and_backs_off() -> None:
     assert field_clearance_m(field, pose.x, pose.y) > field_clearance_m(field, wedged.x, wedged.y)
 
 
+def test_a_recovery_cut_short_by_a_moving_obstacle_leaves_the_next_one_its_turn() -> None:
+    from common.obstacles import MovingObstacleEstimate
+
+    nav = navigator()
+    wedged = Pose(4.9, 6.02, 0.68, 0.0, 0.0)
+    nav.step(wedged, 0.0, NOTHING)
+    nav.step(wedged, PROGRESS_WINDOW_S, NOTHING)
+    nav.set_global_path(nav.global_path, PROGRESS_WINDOW_S, wedged)
+    pose, t = wedged, PROGRESS_WINDOW_S
+    while nav._recovery_from_xy is None:  # turn until the back-off starts
+        command = nav.step(pose, t, NOTHING)
+        pose, t = _drive(pose, command.v_mps, command.w_rps, 0.1), t + 0.1
+    far = MovingObstacleEstimate(0, 9.0, 1.0, 0.0, 0.1, "disc", 0.2)
+    nav.step(pose, t, SensedObstacles(time_s=t, cells=[], moving=[far]))
+    assert nav._recovery_heading_rad is None and nav._recovery_from_xy is None
+    wedged_again = Pose(4.9, 6.02, 0.68, 0.0, 0.0)  # back at the corner, facing past it
+    nav._stall_xy = None
+    nav._progress = None
+    nav.step(wedged_again, t, NOTHING)
+    nav.step(wedged_again, t + PROGRESS_WINDOW_S, NOTHING)
+    nav.set_global_path(nav.global_path, t + PROGRESS_WINDOW_S, wedged_again)
+    command = nav.step(wedged_again, t + PROGRESS_WINDOW_S, NOTHING)
+    assert command.status == "recovering" and command.v_mps == 0.0 and command.w_rps != 0.0
+
+
 def test_no_progress_again_and_again_at_one_place_gives_up_as_stuck_and_says_where() -> None:
     nav = navigator()
     still = Pose(2.5, 2.5, 0.0, 0.0, 0.0)
@@ -146,4 +171,4 @@ def test_the_safety_margin_gives_way_in_one_cell_passages_and_the_speed_follows(
     assert nav.config.safety_margin_m == pytest.approx(0.05)
     assert nav.planner.config.safety_margin_m == pytest.approx(0.05)
     paper = Navigator(grid_with_block(), (0, 9), RobotLimits(), DWAConfig.improved())
-    assert paper.config.safety_margin_m == 0.1 and paper._speed_limit_mps() is None
+    assert paper.config.safety_margin_m == 0.1 and paper._speed_cap_mps is None
