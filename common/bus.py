@@ -59,7 +59,14 @@ import msgspec
 import zenoh
 
 from common.messages import MessageError, decode, encode
-from common.topics import DEFAULT_NAMESPACE, DEFAULT_ROBOT, Topics, validate_segment
+from common.qos import Qos, hub_qos_overrides, qos_of, transport_overrides
+from common.topics import (
+    DEFAULT_NAMESPACE,
+    DEFAULT_ROBOT,
+    Topics,
+    topic_name_for_type,
+    validate_segment,
+)
 
 log = logging.getLogger("antnav.bus")
 
@@ -300,6 +307,8 @@ def make_config(options: BusOptions, *, meeting_point: bool = False) -> zenoh.Co
             _insert(config, "connect/endpoints", list(options.connect))
         if options.listen:
             _insert(config, "listen/endpoints", list(options.listen))
+        if options.mode == "router" and not json.loads(config.get_json("qos/network") or "null"):
+            _insert(config, "qos/network", hub_qos_overrides())
         return config
 
     if options.is_mesh:
@@ -320,6 +329,7 @@ def make_config(options: BusOptions, *, meeting_point: bool = False) -> zenoh.Co
     else:
         connect = options.connect
         listen = options.listen or (DEFAULT_HUB_ENDPOINT,)
+        _insert(config, "qos/network", hub_qos_overrides())
     _insert(config, "connect/endpoints", list(connect))
     _insert(config, "listen/endpoints", list(listen))
     return config
@@ -331,6 +341,8 @@ def _loopback_config(mode: str) -> zenoh.Config:
     _insert(config, "scouting/multicast/enabled", False)
     _insert(config, "transport/link/tx/lease", LEASE_MS)
     _insert(config, "transport/link/tx/keep_alive", KEEP_ALIVE_PER_LEASE)
+    for key, value in transport_overrides().items():
+        _insert(config, key, value)
     return config
 
 
@@ -396,9 +408,80 @@ def _open(options: BusOptions) -> zenoh.Session:
     return session
 
 
+class ConnectionWatch:
+    """Logs, once each, a session's loss of its hub (or router) and its return.
+
+    Recovery itself is Zenoh's: a client whose hub went (restarted, a network
+    blip, a transport the hub closed) keeps connecting to its endpoints, and
+    on the new transport declares again every subscriber, queryable and
+    liveliness token the session holds, so a service needs no restart; this
+    only makes the outage visible (the log, :meth:`counters` in the service's
+    status).  Peers of the mesh come and go with their processes: logged at
+    debug level only.
+    """
+
+    def __init__(self, session: zenoh.Session) -> None:
+        self._lock = threading.Lock()
+        self.lost = 0
+        self.restored = 0
+        self._routers: set[str] = set()
+        self._lost_at: float | None = None
+        self._listener = session.info.declare_transport_events_listener(
+            self._on_event, history=True
+        )
+
+    def _on_event(self, event: zenoh.TransportEvent) -> None:
+        transport = event.transport
+        if transport.whatami != zenoh.WhatAmI.ROUTER:
+            log.debug("transport to %s %s: %s", transport.whatami, transport.zid, event.kind)
+            return
+        zid = str(transport.zid)
+        with self._lock:
+            if event.kind == zenoh.SampleKind.PUT:
+                self._routers.add(zid)
+                lost_at, self._lost_at = self._lost_at, None
+                if lost_at is not None:
+                    self.restored += 1
+            else:
+                self._routers.discard(zid)
+                lost_at = None
+                if not self._routers and self._lost_at is None:
+                    self._lost_at = time.monotonic()
+                    self.lost += 1
+                    log.warning(
+                        "lost the connection to the hub %s; reconnecting (subscriptions and "
+                        "tokens are declared again on the new connection)",
+                        zid,
+                    )
+        if event.kind == zenoh.SampleKind.PUT and lost_at is not None:
+            log.warning(
+                "connected to the hub %s again after %.2f s", zid, time.monotonic() - lost_at
+            )
+
+    def counters(self) -> dict[str, int]:
+        """``hub_lost`` / ``hub_restored``: how often the connection went and came back."""
+        with self._lock:
+            return {"hub_lost": self.lost, "hub_restored": self.restored}
+
+    def undeclare(self) -> None:
+        self._listener.undeclare()
+
+
+_watches: dict[str, ConnectionWatch] = {}
+_watches_lock = threading.Lock()
+
+
+def connection_counters(session: zenoh.Session) -> dict[str, int]:
+    """The :class:`ConnectionWatch` counters of a session opened by :func:`open_session`."""
+    with _watches_lock:
+        watch = _watches.get(str(session.info.zid()))
+    return {} if watch is None else watch.counters()
+
+
 @contextmanager
 def open_session(options: BusOptions) -> Iterator[zenoh.Session]:
-    """A Zenoh session for ``options``, always closed on exit.
+    """A Zenoh session for ``options``, always closed on exit, its hub watched
+    (:class:`ConnectionWatch`).
 
     Close matters: a session left open with a callback subscriber keeps the
     interpreter from exiting.  Zenoh's own logging follows ``RUST_LOG``.
@@ -406,9 +489,16 @@ def open_session(options: BusOptions) -> Iterator[zenoh.Session]:
     whose hub did not answer within ``connect_timeout_s``).
     """
     session = _open(options)
+    zid = str(session.info.zid())
+    watch = ConnectionWatch(session)
+    with _watches_lock:
+        _watches[zid] = watch
     try:
         yield session
     finally:
+        with _watches_lock:
+            _watches.pop(zid, None)
+        watch.undeclare()
         session.close()
 
 
@@ -439,16 +529,117 @@ def install_signal_handlers() -> threading.Event:
 # --- liveliness --------------------------------------------------------------------
 
 
-def declare_alive(session: zenoh.Session, topics: Topics, service: str) -> zenoh.LivelinessToken:
-    """Announce ``service`` as running (``{ns}/alive/{service}``).
+class Presence:
+    """A service's liveliness: ``{ns}/alive/{service}`` and ``{ns}/alive/{service}/{zid}``.
 
-    The token lives while the returned object does (zenoh-python undeclares a
-    token when it is garbage-collected, unlike a callback subscriber, which
-    runs until the session closes): hold it, best as ``with declare_alive(...):``.
+    The first says the service runs (what :func:`wait_for_services` and the
+    ACLs know); the second, declared first, names the session that runs it, so
+    receivers accept control messages only from the token's holder
+    (:class:`TokenHolders`).  The tokens live while this object does (zenoh-python
+    undeclares a token when it is garbage-collected): hold it, best as
+    ``with declare_alive(...):``.
+    """
+
+    def __init__(self, session: zenoh.Session, topics: Topics, service: str) -> None:
+        liveliness = session.liveliness()
+        self.zid = str(session.info.zid())
+        self._tokens = [
+            liveliness.declare_token(topics.holder(service, self.zid)),
+            liveliness.declare_token(topics.alive(service)),
+        ]
+
+    def undeclare(self) -> None:
+        for token in reversed(self._tokens):
+            token.undeclare()
+        self._tokens.clear()
+
+    def __enter__(self) -> Presence:
+        return self
+
+    def __exit__(self, *_exc: object) -> None:
+        self.undeclare()
+
+
+def declare_alive(session: zenoh.Session, topics: Topics, service: str) -> Presence:
+    """Announce ``service`` as running (:class:`Presence`).
+
     Declare it after the service's subscribers and queryables: a process that
     sees the token can then rely on them.
     """
-    return session.liveliness().declare_token(topics.alive(service))
+    return Presence(session, topics, service)
+
+
+def sender_of(sample: zenoh.Sample) -> str | None:
+    """The Zenoh id of the session that published ``sample`` (None when it did not say).
+
+    Every :class:`Publisher` stamps its source info; a bare ``session.put`` does not.
+    """
+    info = sample.source_info
+    return None if info is None else str(info.source_id.zid)
+
+
+class TokenHolders:
+    """The sessions that hold ``service``'s liveliness token now (``{ns}/alive/{service}/*``).
+
+    :meth:`sent` tells whether a sample came from one of them: the trust rule
+    of the control path (issue 9) — odometry only from the simulator, commands
+    and navigation status only from the robot's local planner, the map only
+    from the map server.  Not a security boundary (a session can forge source
+    info; the secure profile's ACLs are that), but no stray message from
+    another program or deployment can steer, end or freeze a mission.
+    ``on_change(holders)`` runs on each change, on a Zenoh thread.
+    """
+
+    def __init__(
+        self,
+        session: zenoh.Session,
+        topics: Topics,
+        service: str,
+        on_change: Callable[[frozenset[str]], None] | None = None,
+    ) -> None:
+        self.service = service
+        self._prefix = topics.alive(service) + "/"
+        self._lock = threading.Condition()
+        self._zids: frozenset[str] = frozenset()
+        self._on_change = on_change
+        self._subscriber = session.liveliness().declare_subscriber(
+            self._prefix + "*", self._on_token, history=True
+        )
+
+    def _on_token(self, sample: zenoh.Sample) -> None:
+        zid = str(sample.key_expr).removeprefix(self._prefix)
+        with self._lock:
+            if sample.kind == zenoh.SampleKind.PUT:
+                self._zids = self._zids | {zid}
+            else:
+                self._zids = self._zids - {zid}
+            zids = self._zids
+            self._lock.notify_all()
+        if self._on_change is not None:
+            self._on_change(zids)
+
+    @property
+    def zids(self) -> frozenset[str]:
+        with self._lock:
+            return self._zids
+
+    def sent(self, sample: zenoh.Sample) -> bool:
+        """Whether ``sample`` was published by a holder of the token."""
+        zid = sender_of(sample)
+        return zid is not None and zid in self.zids
+
+    def replied(self, reply: zenoh.Reply) -> bool:
+        """Whether ``reply`` (to a query) came from a holder of the token."""
+        replier = reply.replier_id
+        return replier is not None and str(replier.zid) in self.zids
+
+    def wait(self, timeout_s: float) -> bool:
+        """Until some session holds the token (True), or ``timeout_s`` passed (False)."""
+        with self._lock:
+            return self._lock.wait_for(lambda: bool(self._zids), timeout=timeout_s)
+
+    def undeclare(self) -> None:
+        self._subscriber.undeclare()
 
 
 def wait_for_services(
@@ -492,41 +683,78 @@ def wait_for_services(
 M = TypeVar("M", bound=msgspec.Struct)
 
 
+MALFORMED = "rejected"
+"""Counter prefix of payloads that do not decode as the key's type (``rejected:<key>``)."""
+FOREIGN = "foreign"
+"""Counter prefix of messages from a session that may not send them (``foreign:<key>``)."""
+IMPLAUSIBLE = "implausible"
+"""Counter prefix of well-formed messages whose tick or stamp is out of any sane window."""
+
+
+class UnusableMessageError(Exception):
+    """Raised by a :class:`TypedSubscriber` handler for a message it will not use.
+
+    Counted as ``<reason>:<key>`` (e.g. ``implausible:antnav/robot/odom``) and
+    logged at most once a second per key; never fatal.
+    """
+
+    def __init__(self, reason: str, text: str) -> None:
+        super().__init__(text)
+        self.reason = reason
+
+
 class BusCounters:
     """Thread-safe counts per key of what a process published and rejected.
 
     A service shares one instance between its publishers and subscribers and
-    reports :meth:`as_status_counters` in its ``ServiceStatus``.
+    reports :meth:`as_status_counters` in its ``ServiceStatus``: ``published:<key>``,
+    and one ``<reason>:<key>`` per rejection reason (:data:`MALFORMED`,
+    :data:`FOREIGN`, :data:`IMPLAUSIBLE`, or a :class:`UnusableMessageError` reason).
     """
 
     def __init__(self) -> None:
         self._lock = threading.Lock()
         self.published: Counter[str] = Counter()
         self.rejected: Counter[str] = Counter()
+        """Malformed payloads per key."""
+        self.refused: Counter[tuple[str, str]] = Counter()
+        """Well-formed messages not used, per (reason, key)."""
 
     def add_published(self, key: str) -> None:
         with self._lock:
             self.published[key] += 1
 
-    def add_rejected(self, key: str) -> None:
+    def add_rejected(self, key: str, reason: str = MALFORMED) -> None:
         with self._lock:
-            self.rejected[key] += 1
+            if reason == MALFORMED:
+                self.rejected[key] += 1
+            else:
+                self.refused[(reason, key)] += 1
+
+    def refusals(self, reason: str) -> int:
+        """How many messages were refused for ``reason``, over every key."""
+        with self._lock:
+            return sum(n for (why, _), n in self.refused.items() if why == reason)
 
     def as_status_counters(self) -> dict[str, int]:
-        """``{"published:<key>": n, "rejected:<key>": n}`` for a ServiceStatus."""
+        """``{"published:<key>": n, "rejected:<key>": n, "<reason>:<key>": n}``."""
         with self._lock:
             return {
                 **{f"published:{key}": n for key, n in sorted(self.published.items())},
-                **{f"rejected:{key}": n for key, n in sorted(self.rejected.items())},
+                **{f"{MALFORMED}:{key}": n for key, n in sorted(self.rejected.items())},
+                **{f"{why}:{key}": n for (why, key), n in sorted(self.refused.items())},
             }
 
 
 class Publisher(Generic[M]):
     """Publishes one message type on one key and counts what it sent.
 
-    Congestion control is BLOCK by default: a slow subscriber slows the
-    publisher rather than losing messages, so recorded counts equal
-    published counts.
+    QoS comes from the key's traffic class (:mod:`common.qos`; by the message
+    type, which names the topic): congestion control DROP for every class, so
+    no subscriber, however slow, holds back the publisher or the hub.  Each put
+    carries Zenoh source info — this publisher's id and a sequence number
+    counting from 0 — by which a receiver tells who sent it
+    (:class:`TokenHolders`) and a recorder counts what it missed.
     """
 
     def __init__(
@@ -536,26 +764,32 @@ class Publisher(Generic[M]):
         cls: type[M],
         *,
         counters: BusCounters | None = None,
-        congestion_control: zenoh.CongestionControl = zenoh.CongestionControl.BLOCK,
+        qos: Qos | None = None,
     ) -> None:
         self.key = key
         self.cls = cls
         self.published = 0
+        self.qos = qos or qos_of(topic_name_for_type(cls))
         self._counters = counters
         self._lock = threading.Lock()
         self._publisher = session.declare_publisher(
             key,
             encoding=zenoh.Encoding.APPLICATION_JSON.with_schema(cls.SCHEMA),  # type: ignore[attr-defined]
-            congestion_control=congestion_control,
+            congestion_control=self.qos.congestion_control,
+            priority=self.qos.priority,
+            express=self.qos.express,
         )
+        self._id = self._publisher.id
 
     def publish(self, msg: M) -> None:
         """Encode (validating: :class:`MessageError` for e.g. a NaN) and put ``msg``."""
         if type(msg) is not self.cls:
             raise TypeError(f"{self.key} carries {self.cls.__name__}, not {type(msg).__name__}")
-        self._publisher.put(encode(msg))
+        payload = encode(msg)
         with self._lock:
+            sequence = self.published
             self.published += 1
+            self._publisher.put(payload, source_info=zenoh.SourceInfo(self._id, sequence))
         if self._counters is not None:
             self._counters.add_published(self.key)
 
@@ -596,11 +830,14 @@ class TypedSubscriber(Generic[M]):
     """Subscribes to ``key`` and calls ``handler`` with each decoded ``cls`` message.
 
     A payload that does not decode is counted in :attr:`rejected` (and in
-    ``counters``) and logged, at most once per second per key; a handler that
-    raises is counted in :attr:`failed` and logged the same way.  Nothing
-    raises out of the Zenoh callback.  DELETE samples are ignored.  The
-    handler runs on a Zenoh thread: hand work to the main loop through a
-    queue if it is long or not thread-safe.
+    ``counters`` as ``rejected:<key>``); with ``senders``, a message from a
+    session that does not hold the sender's liveliness token is counted as
+    ``foreign:<key>`` and dropped; a handler that raises :class:`UnusableMessageError` is
+    counted under its reason; one that raises anything else in :attr:`failed`.
+    Each is logged at most once per second per key.  Nothing raises out of the
+    Zenoh callback.  DELETE samples are ignored.  The handler runs on a Zenoh
+    thread: hand work to the main loop through a queue if it is long or not
+    thread-safe.
     """
 
     def __init__(
@@ -612,17 +849,30 @@ class TypedSubscriber(Generic[M]):
         *,
         counters: BusCounters | None = None,
         logger: logging.Logger = log,
+        senders: TokenHolders | None = None,
     ) -> None:
         self.key = key
         self.cls = cls
         self.received = 0
         self.rejected = 0
+        self.refused = 0
         self.failed = 0
         self._handler = handler
         self._counters = counters
+        self._senders = senders
         self._lock = threading.Lock()
         self._warnings = _RateLimitedWarnings(logger, WARNING_PERIOD_S)
         self._subscriber = session.declare_subscriber(key, self._on_sample)
+
+    def _refuse(self, key: str, reason: str, text: str) -> None:
+        with self._lock:
+            if reason == MALFORMED:
+                self.rejected += 1
+            else:
+                self.refused += 1
+        if self._counters is not None:
+            self._counters.add_rejected(key, reason)
+        self._warnings.warn(f"{reason}:{key}", text)
 
     def _on_sample(self, sample: zenoh.Sample) -> None:
         key = self.key
@@ -633,15 +883,21 @@ class TypedSubscriber(Generic[M]):
             try:
                 msg = decode(sample.payload.to_bytes(), self.cls)
             except MessageError as err:
-                with self._lock:
-                    self.rejected += 1
-                if self._counters is not None:
-                    self._counters.add_rejected(key)
-                self._warnings.warn(key, f"rejected a payload on {key}: {err}")
+                self._refuse(key, MALFORMED, f"rejected a payload on {key}: {err}")
+                return
+            if self._senders is not None and not self._senders.sent(sample):
+                self._refuse(
+                    key,
+                    FOREIGN,
+                    f"ignored a message on {key} from {sender_of(sample) or 'an unnamed source'}:"
+                    f" only the {self._senders.service} may send it",
+                )
                 return
             with self._lock:
                 self.received += 1
             self._handler(msg)
+        except UnusableMessageError as err:
+            self._refuse(key, err.reason, f"ignored a message on {key}: {err}")
         except Exception as err:
             with self._lock:
                 self.failed += 1
@@ -755,18 +1011,26 @@ __all__ = [
     "ANY_LOOPBACK_PORT",
     "DEFAULT_HUB_ENDPOINT",
     "DEFAULT_MESH_ENDPOINT",
+    "FOREIGN",
+    "IMPLAUSIBLE",
     "KEEP_ALIVE_PER_LEASE",
     "LEASE_MS",
+    "MALFORMED",
     "MESH_ENV",
     "BusCounters",
     "BusError",
     "BusOptions",
+    "ConnectionWatch",
     "LocalBus",
     "LocalHub",
+    "Presence",
     "Publisher",
     "ServicesNotReadyError",
+    "TokenHolders",
     "TypedSubscriber",
+    "UnusableMessageError",
     "add_bus_arguments",
+    "connection_counters",
     "declare_alive",
     "describe",
     "free_tcp_port",
@@ -776,6 +1040,7 @@ __all__ = [
     "open_local_hub",
     "open_session",
     "options_from_args",
+    "sender_of",
     "shutdown_requested",
     "unique_namespace",
     "wait_for_services",

@@ -89,18 +89,28 @@ def service_rights(topics: Topics) -> dict[str, Rights]:
     liveliness token; the observer only subscribes, asks for the map and
     watches tokens.
     """
+
+    def presence(service: str) -> tuple[str, str]:
+        """A service's two tokens (:class:`common.bus.Presence`)."""
+        return (topics.alive(service), f"{topics.alive(service)}/*")
+
+    def holders(*services: str) -> tuple[str, ...]:
+        """The tokens naming who runs ``services`` (:class:`common.bus.TokenHolders`)."""
+        return tuple(f"{topics.alive(service)}/*" for service in services)
+
     return {
         "map_server": Rights(
             put=(topics.map, topics.map_updates, topics.status("map_server")),
             serve=(topics.map,),
-            token=(topics.alive("map_server"),),
+            token=presence("map_server"),
         ),
         "global_planner": Rights(
             put=(topics.global_path, topics.status("global_planner")),
             subscribe=(topics.map, topics.map_updates),
             query=(topics.map,),
             serve=(topics.plan,),
-            token=(topics.alive("global_planner"),),
+            token=presence("global_planner"),
+            watch=holders("map_server"),
         ),
         "local_planner": Rights(
             put=(
@@ -109,10 +119,10 @@ def service_rights(topics: Topics) -> dict[str, Rights]:
                 topics.nav_status,
                 topics.status("local_planner"),
             ),
-            subscribe=(topics.map, topics.sensed, topics.odom),
+            subscribe=(topics.map, topics.sensed, topics.odom, topics.clock),
             query=(topics.map, topics.plan),
-            token=(topics.alive("local_planner"),),
-            watch=(topics.alive("simulator"),),
+            token=presence("local_planner"),
+            watch=holders("simulator", "map_server", "global_planner"),
         ),
         "simulator": Rights(
             put=(
@@ -124,14 +134,14 @@ def service_rights(topics: Topics) -> dict[str, Rights]:
                 topics.status("simulator"),
             ),
             subscribe=(topics.cmd_vel, topics.nav_status),
-            token=(topics.alive("simulator"),),
-            watch=(topics.alive("local_planner"),),
+            token=presence("simulator"),
+            watch=holders("local_planner"),
         ),
         "recorder": Rights(
             put=(topics.status("recorder"),),
             subscribe=(topics.everything,),
             query=(topics.map,),
-            token=(topics.alive("recorder"),),
+            token=presence("recorder"),
         ),
         OBSERVER: Rights(
             subscribe=(topics.everything,),

@@ -16,6 +16,7 @@ Layout (``{ns}`` = namespace, default ``antnav``; ``{robot}`` default ``robot``)
     {ns}/{robot}/outcome       MissionOutcome
     {ns}/status/{service}      ServiceStatus
     {ns}/alive/{service}       liveliness token (no payload)
+    {ns}/alive/{service}/{zid} the same, naming the session that holds it
 
 Messages shared by all robots (the map, planning, the clock) sit directly
 under the namespace; a robot's own messages under its name, so several robots
@@ -87,6 +88,17 @@ TOPIC_TYPES: dict[str, type[msgspec.Struct]] = {
     "status": ServiceStatus,
 }
 """Topic name (a :class:`Topics` attribute) → the message type its key carries."""
+
+_TOPIC_OF_TYPE: dict[type[msgspec.Struct], str] = {
+    **{cls: name for name, cls in TOPIC_TYPES.items()},
+    PlanRequest: "plan",
+}
+
+
+def topic_name_for_type(cls: type[msgspec.Struct]) -> str | None:
+    """The topic a message type travels on (each type has one), None for others."""
+    return _TOPIC_OF_TYPE.get(cls)
+
 
 PLAN_REPLY_TYPES: tuple[type[msgspec.Struct], type[msgspec.Struct]] = (PlanResultMsg, PlanError)
 """A plan query is answered with a PlanResultMsg (``reply``) or a PlanError (``reply_err``)."""
@@ -205,6 +217,10 @@ class Topics:
         """The key of a service's liveliness token."""
         return f"{self.namespace}/alive/{validate_segment(service, 'service name')}"
 
+    def holder(self, service: str, zid: str) -> str:
+        """The key of the token naming the session that runs ``service``."""
+        return f"{self.alive(service)}/{validate_segment(zid, 'Zenoh id')}"
+
     @property
     def everything(self) -> str:
         """Every key in the namespace (what the recorder subscribes to)."""
@@ -270,6 +286,7 @@ __all__ = [
     "TopicError",
     "Topics",
     "topic_name_for_key",
+    "topic_name_for_type",
     "type_for_key",
     "validate_namespace",
     "validate_segment",

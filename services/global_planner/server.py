@@ -30,7 +30,7 @@ import msgspec
 import numpy as np
 import zenoh
 
-from common.bus import BusCounters, TypedSubscriber
+from common.bus import FOREIGN, BusCounters, TokenHolders, TypedSubscriber
 from common.grid import GridError, OccupancyGrid
 from common.messages import (
     MAX_PAYLOAD_BYTES,
@@ -62,6 +62,7 @@ log = logging.getLogger("antnav.global_planner")
 MAX_MESSAGE_CHARS = 4096
 """PlanError.message's limit."""
 MAP_QUERY_TIMEOUT_S = 2.0
+MAP_SERVER = "map_server"
 
 RESULT_ENCODING = zenoh.Encoding.APPLICATION_JSON.with_schema(PlanResultMsg.SCHEMA)
 ERROR_ENCODING = zenoh.Encoding.APPLICATION_JSON.with_schema(PlanError.SCHEMA)
@@ -179,9 +180,17 @@ class MapFollower:
         self.maps = maps
         self.counters = counters
         self.queries = 0
+        # The map has one authority: whoever holds the map server's token (issue 9).
+        self.servers = TokenHolders(session, topics, MAP_SERVER)
         self._subscribers = [
             TypedSubscriber(
-                session, topics.map, MapMsg, self.maps.on_map, counters=counters, logger=log
+                session,
+                topics.map,
+                MapMsg,
+                self.maps.on_map,
+                counters=counters,
+                logger=log,
+                senders=self.servers,
             ),
             TypedSubscriber(
                 session,
@@ -190,6 +199,7 @@ class MapFollower:
                 self._on_update,
                 counters=counters,
                 logger=log,
+                senders=self.servers,
             ),
         ]
 
@@ -208,6 +218,11 @@ class MapFollower:
             sample = reply.ok
             if sample is None:
                 return
+            if not self.servers.replied(reply):
+                if self.counters is not None:
+                    self.counters.add_rejected(str(sample.key_expr), FOREIGN)
+                log.warning("ignored a map reply from a session that is not the map server")
+                return
             try:
                 msg = decode(sample.payload.to_bytes(), MapMsg)
             except MessageError as err:
@@ -222,6 +237,7 @@ class MapFollower:
     def undeclare(self) -> None:
         for subscriber in self._subscribers:
             subscriber.undeclare()
+        self.servers.undeclare()
 
 
 # --- requests ---------------------------------------------------------------------

@@ -51,10 +51,12 @@ from typing import Any
 import zenoh
 
 from common.bus import (
+    IMPLAUSIBLE,
     WARNING_PERIOD_S,
     BusCounters,
     BusOptions,
     Publisher,
+    TokenHolders,
     TypedSubscriber,
     declare_alive,
     describe,
@@ -78,6 +80,7 @@ from common.messages import (
     decode,
     encode,
 )
+from common.qos import QUERY_QOS
 from common.topics import Topics
 from services.local_planner.core import (
     LocalPlannerCore,
@@ -88,6 +91,11 @@ from services.local_planner.core import (
 
 SERVICE = "local_planner"
 SIMULATOR = "simulator"
+MAP_SERVER = "map_server"
+GLOBAL_PLANNER = "global_planner"
+TICKS_AHEAD = 50
+"""An odometry more than this many ticks (5 s) past the last one is implausible: refused,
+unless the next odometry follows it (the simulator's clock really jumped)."""
 STATUS_PERIOD_S = 0.5
 MAP_QUERY_TIMEOUT_S = 1.0
 MAP_RETRY_S = 0.5
@@ -197,11 +205,29 @@ class Inbox:
 
 
 def query_plan(
-    session: zenoh.Session, topics: Topics, request: PlanRequest, timeout_s: float
+    session: zenoh.Session,
+    topics: Topics,
+    request: PlanRequest,
+    timeout_s: float,
+    planners: TokenHolders | None = None,
 ) -> PlanReply:
-    """Ask ``{ns}/plan``; the PlanResultMsg or PlanError answering ``request``, else None."""
-    replies = session.get(topics.plan, payload=encode(request), timeout=timeout_s)
+    """Ask ``{ns}/plan``; the PlanResultMsg or PlanError answering ``request``, else None.
+
+    With ``planners``, only a reply from a holder of the global planner's token counts.
+    """
+    replies = session.get(
+        topics.plan,
+        payload=encode(request),
+        timeout=timeout_s,
+        congestion_control=QUERY_QOS.congestion_control,
+        priority=QUERY_QOS.priority,
+        express=QUERY_QOS.express,
+    )
     for reply in replies:
+        if planners is not None and not planners.replied(reply):
+            log.warning("ignored an answer to plan %s from a session that is not the "
+                        "global planner", request.request_id)  # fmt: skip
+            continue
         try:
             if reply.ok is not None:
                 result = decode(reply.ok.payload.to_bytes(), PlanResultMsg)
@@ -216,10 +242,18 @@ def query_plan(
     return None
 
 
-def fetch_map(session: zenoh.Session, topics: Topics, timeout_s: float) -> MapMsg | None:
-    """The latched map from ``{ns}/map``'s queryable, or None when nobody answered."""
+def fetch_map(
+    session: zenoh.Session,
+    topics: Topics,
+    timeout_s: float,
+    servers: TokenHolders | None = None,
+) -> MapMsg | None:
+    """The latched map from ``{ns}/map``'s queryable, or None when nobody answered.
+
+    With ``servers``, only a reply from a holder of the map server's token counts.
+    """
     for reply in session.get(topics.map, timeout=timeout_s):
-        if reply.ok is None:
+        if reply.ok is None or (servers is not None and not servers.replied(reply)):
             continue
         try:
             return decode(reply.ok.payload.to_bytes(), MapMsg)
@@ -271,12 +305,31 @@ class LocalPlannerService:
         self.cmd_pub = Publisher(session, topics.cmd_vel, VelocityCommand, counters=counters)
         self.plan_pub = Publisher(session, topics.local_plan, LocalPlan, counters=counters)
         self.nav_pub = Publisher(session, topics.nav_status, NavigationStatus, counters=counters)
+        # Who may send what (issue 9): the world only from the simulator, the map only
+        # from the map server, plans only from the global planner.
+        self.simulator = TokenHolders(session, topics, SIMULATOR, self._on_simulator_token)
+        self.map_servers = TokenHolders(session, topics, MAP_SERVER)
+        self.planners = TokenHolders(session, topics, GLOBAL_PLANNER)
+        self._suspect_tick: int | None = None
+        """An odometry tick refused as too far ahead: the next one may confirm it."""
+        self._answered: TickOutputs | None = None
+        """What the last answered tick published."""
         self._subscribers = [
             TypedSubscriber(
-                session, topics.map, MapMsg, lambda m: self.inbox.put("map", m), counters=counters
+                session,
+                topics.map,
+                MapMsg,
+                lambda m: self.inbox.put("map", m),
+                counters=counters,
+                senders=self.map_servers,
             ),
             TypedSubscriber(
-                session, topics.sensed, SensedObstaclesMsg, self.inbox.put_sensed, counters=counters
+                session,
+                topics.sensed,
+                SensedObstaclesMsg,
+                self.inbox.put_sensed,
+                counters=counters,
+                senders=self.simulator,
             ),
             TypedSubscriber(
                 session,
@@ -284,18 +337,25 @@ class LocalPlannerService:
                 Odometry,
                 lambda m: self.inbox.put("odom", m),
                 counters=counters,
+                senders=self.simulator,
             ),
-            TypedSubscriber(session, topics.clock, ClockTick, self._on_clock, counters=counters),
+            TypedSubscriber(
+                session,
+                topics.clock,
+                ClockTick,
+                self._on_clock,
+                counters=counters,
+                senders=self.simulator,
+            ),
         ]
-        self._liveliness = session.liveliness().declare_subscriber(
-            topics.alive(SIMULATOR), self._on_simulator_token, history=True
-        )
 
     def _on_clock(self, msg: ClockTick) -> None:
         self.clock_mode = msg.mode
 
-    def _on_simulator_token(self, sample: zenoh.Sample) -> None:
-        alive = sample.kind == zenoh.SampleKind.PUT
+    def _on_simulator_token(self, holders: frozenset[str]) -> None:
+        alive = bool(holders)
+        if alive == self.simulator_alive.is_set():
+            return
         if alive:
             self.simulator_alive.set()
         else:
@@ -310,7 +370,7 @@ class LocalPlannerService:
         """Ask for the latched map until it answers (or a map is published); False on shutdown."""
         last_log = time.monotonic()
         while not self.shutdown.is_set():
-            msg = fetch_map(self.session, self.topics, MAP_QUERY_TIMEOUT_S)
+            msg = fetch_map(self.session, self.topics, MAP_QUERY_TIMEOUT_S, self.map_servers)
             if msg is not None:
                 self.core.on_map(msg)
             self._drain_maps()
@@ -360,16 +420,43 @@ class LocalPlannerService:
             if not event.item and self.core.phase != "idle":
                 log.info("simulator gone: mission %d forgotten", self.core.mission)
                 self.core.reset()
+                self._answered = None
                 self.inbox.clear_sensed()
                 self._reset_replan_backoff()
         elif event.kind == "odom":
             if not self.core.accepts_odometry(event.item):  # off the map: not our robot
                 self.core.on_odometry(event.item)  # counts it, changes nothing
                 return
+            if not self._plausible_tick(event.item.tick):
+                return
             if self.inbox.newer_odometry_queued(self.core.accepts_odometry):
                 self.stats["odometry_skipped"] += 1
                 return
             self.handle_odometry(event.item)
+
+    @property
+    def _answered_tick(self) -> int | None:
+        answered = self._answered
+        if answered is None or answered.command is None:
+            return None
+        return answered.command.tick
+
+    def _plausible_tick(self, tick: int) -> bool:
+        """Whether an odometry's tick is near the last one answered (a tick 0 always is: a
+        new mission).  A lone far-ahead tick is refused and counted; if the very next one
+        follows it, the simulator's clock really moved on and both are taken."""
+        last = self._answered_tick
+        if tick == 0 or last is None or tick <= last + TICKS_AHEAD:
+            self._suspect_tick = None
+            return True
+        if self._suspect_tick is not None and tick == self._suspect_tick + 1:
+            self._suspect_tick = None
+            return True
+        self._suspect_tick = tick
+        self.counters.add_rejected(self.topics.odom, IMPLAUSIBLE)
+        log.warning("tick %d refused: %d ticks past the last one answered (%d)",
+                    tick, tick - last, last)  # fmt: skip
+        return False
 
     def handle_odometry(self, odom: Odometry) -> None:
         """One tick: sensed reading, core step, plan queries, publications."""
@@ -405,6 +492,7 @@ class LocalPlannerService:
             self._publish(outputs)
             if self.shutdown.wait(backoff_s) or not self.simulator_alive.is_set():
                 self.core.reset()  # gave up: the next odometry starts again
+                self._answered = None
                 return
             backoff_s = min(MAX_BACKOFF_S, 2.0 * backoff_s)
             request = self.core.retry_first_plan()
@@ -443,7 +531,7 @@ class LocalPlannerService:
     def _ask(self, request: PlanRequest) -> PlanReply:
         self.stats["plan_requests"] += 1
         began = time.perf_counter()
-        reply = query_plan(self.session, self.topics, request, self.plan_timeout_s)
+        reply = query_plan(self.session, self.topics, request, self.plan_timeout_s, self.planners)
         if not isinstance(reply, PlanResultMsg):
             self.stats["plan_failures"] += 1
             why = (
@@ -459,6 +547,7 @@ class LocalPlannerService:
 
     def _publish(self, outputs: TickOutputs) -> None:
         if outputs.command is not None:
+            self._answered = outputs
             self.cmd_pub.publish(outputs.command)
             self.stats["ticks_answered"] += 1
         if outputs.local_plan is not None:
@@ -467,7 +556,8 @@ class LocalPlannerService:
             self.nav_pub.publish(outputs.status)
 
     def close(self) -> None:
-        self._liveliness.undeclare()
+        for holders in (self.simulator, self.map_servers, self.planners):
+            holders.undeclare()
         for subscriber in self._subscribers:
             subscriber.undeclare()
         for publisher in (self.cmd_pub, self.plan_pub, self.nav_pub):

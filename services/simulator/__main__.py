@@ -65,10 +65,13 @@ import zenoh
 
 from common.arguments import positive_float, positive_int
 from common.bus import (
+    IMPLAUSIBLE,
     BusCounters,
     BusOptions,
     Publisher,
+    TokenHolders,
     TypedSubscriber,
+    UnusableMessageError,
     add_bus_arguments,
     declare_alive,
     describe,
@@ -184,6 +187,14 @@ class Mailbox:
         self.planner_arrivals = 0
         """How many times the local planner's token appeared."""
         self.unrecorded: list[NavigationStatus] = []
+        self.current_tick = 0
+        """The tick published last: nothing can answer a later one."""
+
+    def _require_published(self, tick: int, what: str) -> None:
+        if tick > self.current_tick:
+            raise UnusableMessageError(
+                IMPLAUSIBLE, f"{what} for tick {tick}, but the clock is at {self.current_tick}"
+            )
 
     def clear(self) -> None:
         with self.changed:
@@ -193,6 +204,7 @@ class Mailbox:
             self.unrecorded.clear()
 
     def on_command(self, msg: VelocityCommand) -> None:
+        self._require_published(msg.tick, "a command")
         with self.changed:
             self.commands[msg.tick] = msg
             if self.latest_command is None or msg.tick >= self.latest_command.tick:
@@ -200,6 +212,7 @@ class Mailbox:
             self.changed.notify_all()
 
     def on_status(self, msg: NavigationStatus) -> None:
+        self._require_published(msg.tick, "a navigation status")
         with self.changed:
             if msg.status == "ready":
                 self.ready = msg
@@ -213,11 +226,13 @@ class Mailbox:
                     self.latest_status = msg
             self.changed.notify_all()
 
-    def on_token(self, sample: zenoh.Sample) -> None:
+    def on_holders(self, holders: frozenset[str]) -> None:
+        """The sessions holding the local planner's token changed (one arrived or left)."""
         with self.changed:
-            self.planner_alive = sample.kind == zenoh.SampleKind.PUT
-            if self.planner_alive:
+            alive = bool(holders)
+            if alive and not self.planner_alive:
                 self.planner_arrivals += 1
+            self.planner_alive = alive
             self.changed.notify_all()
 
     def take_unrecorded(self) -> list[NavigationStatus]:
@@ -272,9 +287,16 @@ class SimulatorService:
         self.clock_pub = Publisher(session, topics.clock, ClockTick, counters=counters)
         self.odom_pub = Publisher(session, topics.odom, Odometry, counters=counters)
         self.outcome_pub = Publisher(session, topics.outcome, MissionOutcome, counters=counters)
+        # Commands and statuses only from the session holding the local planner's token.
+        self.planners = TokenHolders(session, topics, LOCAL_PLANNER, self.mailbox.on_holders)
         self._subscribers = [
             TypedSubscriber(
-                session, topics.cmd_vel, VelocityCommand, self.mailbox.on_command, counters=counters
+                session,
+                topics.cmd_vel,
+                VelocityCommand,
+                self.mailbox.on_command,
+                counters=counters,
+                senders=self.planners,
             ),
             TypedSubscriber(
                 session,
@@ -282,11 +304,9 @@ class SimulatorService:
                 NavigationStatus,
                 self.mailbox.on_status,
                 counters=counters,
+                senders=self.planners,
             ),
         ]
-        self._liveliness = session.liveliness().declare_subscriber(
-            topics.alive(LOCAL_PLANNER), self.mailbox.on_token, history=True
-        )
 
     def status_counters(self) -> dict[str, int]:
         core = self.core
@@ -295,6 +315,8 @@ class SimulatorService:
 
     def publish_tick(self, msgs: TickMessages) -> None:
         """Sensed, ground truth, clock, odometry: the protocol's order."""
+        with self.mailbox.changed:
+            self.mailbox.current_tick = msgs.odometry.tick
         self.sensed_pub.publish(msgs.sensed)
         self.truth_pub.publish(msgs.ground_truth)
         self.clock_pub.publish(msgs.clock)
@@ -502,7 +524,7 @@ class SimulatorService:
             self.mailbox.forget_below(core.tick)
 
     def close(self) -> None:
-        self._liveliness.undeclare()
+        self.planners.undeclare()
         for subscriber in self._subscribers:
             subscriber.undeclare()
         for publisher in (

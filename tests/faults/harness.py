@@ -16,6 +16,9 @@ from __future__ import annotations
 
 import os
 import signal
+import socket
+import subprocess
+import sys
 import threading
 import time
 from collections.abc import Callable, Iterator, Sequence
@@ -30,10 +33,13 @@ import zenoh
 from antnav.launcher import SERVICE_ORDER, Deployment, ServiceProcess
 from antnav.navigate_command import resolve_scenario
 from common.bus import (
+    LocalBus,
     LocalHub,
     ServicesNotReadyError,
     TypedSubscriber,
+    free_tcp_port,
     open_local_hub,
+    open_session,
     unique_namespace,
     wait_for_services,
 )
@@ -124,7 +130,11 @@ class FaultRun:
     record: bool = True
     simulator_args: Sequence[str] = ()
     local_planner_args: Sequence[str] = ()
+    external_hub: bool = False
+    """Run the hub as its own process (``python -m common.router``), so a test can kill
+    and restart it; this test's session is then a client of it like every service."""
     hub: LocalHub = field(init=False)
+    router: subprocess.Popen[bytes] | None = field(init=False, default=None)
     deployment: Deployment = field(init=False)
     changed: threading.Condition = field(init=False, default_factory=threading.Condition)
     tokens: list[TokenEvent] = field(init=False, default_factory=list)
@@ -170,9 +180,16 @@ class FaultRun:
     def running(self) -> Iterator[FaultRun]:
         """The hub, the watchers and the processes (not started) for the block."""
         with ExitStack() as stack:
-            self.hub = stack.enter_context(
-                open_local_hub(namespace=unique_namespace("antnav-faults"), port=None)
-            )
+            namespace = unique_namespace("antnav-faults")
+            if self.external_hub:
+                bus = LocalBus(free_tcp_port(), namespace)
+                self._bus = bus
+                self.start_hub()
+                stack.callback(self.kill_hub)
+                client = stack.enter_context(open_session(bus.client_options()))
+                self.hub = LocalHub(bus, client)
+            else:
+                self.hub = stack.enter_context(open_local_hub(namespace=namespace, port=None))
             topics = self.topics
             session = self.hub.session
             for key, cls, stream in (
@@ -250,6 +267,34 @@ class FaultRun:
         )
 
     # --- faults ------------------------------------------------------------------------
+
+    def start_hub(self) -> None:
+        """Start the external hub (again) on its port, and wait until it listens."""
+        bus = self._bus
+        log = (self.root / "router.log").open("ab")
+        self.router = subprocess.Popen(
+            [sys.executable, "-m", "common.router", "--listen", bus.endpoint],
+            stdin=subprocess.DEVNULL,
+            stdout=log,
+            stderr=subprocess.STDOUT,
+        )
+        deadline = time.monotonic() + READY_TIMEOUT_S
+        while True:
+            assert self.router.poll() is None, (self.root / "router.log").read_text()
+            with socket.socket() as probe:
+                if probe.connect_ex(("127.0.0.1", bus.port)) == 0:
+                    return
+            assert time.monotonic() < deadline, "the hub did not start listening"
+            time.sleep(0.05)
+
+    def kill_hub(self) -> float:
+        """SIGKILL the external hub; the wall time it was killed."""
+        killed = time.monotonic()
+        if self.router is not None and self.router.poll() is None:
+            self.router.kill()
+            self.router.wait(timeout=10.0)
+        self.signals.append((killed, "hub", "SIGKILL"))
+        return killed
 
     def service(self, name: str) -> ServiceProcess:
         return self.deployment.services[name]
