@@ -14,8 +14,8 @@ import time
 from contextlib import ExitStack
 
 from antnav.navigate_command import resolve_scenario
-from common.bus import TypedSubscriber, open_local_hub, unique_namespace
-from common.messages import NavigationStatus, Odometry, Time, VelocityCommand, encode
+from common.bus import Publisher, TypedSubscriber, declare_alive, open_local_hub, unique_namespace
+from common.messages import NavigationStatus, Odometry, Time, VelocityCommand
 from tests.services.helpers import collect, run_service
 
 LAST_FULL_TICK = 4
@@ -39,7 +39,13 @@ def test_a_planner_gone_after_its_command_but_before_its_status_does_not_stall_t
         seen = stack.enter_context(collect(hub.session, topics.odom, Odometry))
         sub = TypedSubscriber(hub.session, topics.odom, Odometry, odometry.put)
         stack.callback(sub.undeclare)
-        token = hub.session.liveliness().declare_token(topics.alive("local_planner"))
+        # The hub's session plays the local planner: its token and its publishers (whose
+        # source info tells the simulator the messages come from the token's holder).
+        token = declare_alive(hub.session, topics, "local_planner")
+        status_pub = stack.enter_context(
+            Publisher(hub.session, topics.nav_status, NavigationStatus)
+        )
+        command_pub = stack.enter_context(Publisher(hub.session, topics.cmd_vel, VelocityCommand))
         args = ["--scenario", scenario, "--lockstep", "--deadline-s", str(DEADLINE_S)]
         stack.enter_context(run_service("services.simulator", args, hub))
 
@@ -49,13 +55,13 @@ def test_a_planner_gone_after_its_command_but_before_its_status_does_not_stall_t
         while dropped_at is None:
             odom = odometry.get(timeout=max(0.1, deadline - time.monotonic()))
             if not ready_sent:
-                hub.session.put(topics.nav_status, encode(_status(odom.tick, "ready")))
+                status_pub.publish(_status(odom.tick, "ready"))
                 ready_sent = True
                 continue
             command = VelocityCommand(stamp=odom.stamp, tick=odom.tick, v_mps=0.3, w_rps=0.0)
-            hub.session.put(topics.cmd_vel, encode(command))
+            command_pub.publish(command)
             if odom.tick <= LAST_FULL_TICK:
-                hub.session.put(topics.nav_status, encode(_status(odom.tick, "following")))
+                status_pub.publish(_status(odom.tick, "following"))
             else:
                 token.undeclare()  # gone between the command and its status
                 dropped_at = odom.tick

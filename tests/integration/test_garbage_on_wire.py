@@ -203,19 +203,24 @@ def test_no_service_logs_a_traceback(garbage_run: GarbageRun) -> None:
 
 
 def test_each_subscriber_counts_every_garbage_payload_as_rejected(garbage_run: GarbageRun) -> None:
+    """Undecodable: ``rejected:<key>``; well-formed but from a session that does not hold
+    the sender's token (the garbage session holds none): ``foreign:<key>``."""
     topics, report = garbage_run.topics, garbage_run.report
     for service, names in SUBSCRIPTIONS.items():
         counters = garbage_run.final[service].counters
         for name in names:
             key = getattr(topics, name)
-            assert counters.get(f"rejected:{key}", 0) == report.sent[key], (service, key)
+            refused = counters.get(f"rejected:{key}", 0) + counters.get(f"foreign:{key}", 0)
+            assert refused == report.sent[key], (service, key)
 
 
 def test_no_garbage_reaches_the_local_planners_core(garbage_run: GarbageRun) -> None:
     counters = garbage_run.final["local_planner"].counters
     assert counters["errors"] == 0
     sent = garbage_run.report.off_map_odometry_sent
-    assert sent == 3 and counters["odometry_off_the_map"] == sent
+    # valid odometry from a stranger never reaches the core, on the map or off it
+    assert sent == 3 and counters["odometry_off_the_map"] == 0
+    assert counters[f"foreign:{garbage_run.topics.odom}"] >= sent
 
 
 def test_each_plan_query_gets_one_plan_error_with_its_code(garbage_run: GarbageRun) -> None:

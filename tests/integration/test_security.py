@@ -34,6 +34,7 @@ from common.bus import (
     BusOptions,
     LocalHub,
     Publisher,
+    declare_alive,
     free_tcp_port,
     open_local_hub,
     open_session,
@@ -237,9 +238,7 @@ class Attacker:
         """Declare the local planner's, map server's and global planner's tokens, and
         complete queryables on the map and on plans."""
         for service in ("local_planner", "map_server", "global_planner"):
-            self.entities.append(
-                self.session.liveliness().declare_token(self.topics.alive(service))
-            )
+            self.entities.append(declare_alive(self.session, self.topics, service))
         for key in (self.topics.map, self.topics.plan):
             self.entities.append(self.session.declare_queryable(key, self._on_query, complete=True))
 
@@ -387,7 +386,7 @@ def test_only_the_local_planner_moves_the_robot_and_only_the_map_server_sets_the
         planner = stack.enter_context(open_session(_secure_options(profile, hub, "local_planner")))
         status_pub = stack.enter_context(Publisher(planner, topics.nav_status, NavigationStatus))
         command_pub = stack.enter_context(Publisher(planner, topics.cmd_vel, VelocityCommand))
-        stack.enter_context(planner.liveliness().declare_token(topics.alive("local_planner")))
+        stack.enter_context(declare_alive(planner, topics, "local_planner"))
         probe = odoms.wait_for(lambda m: len(m) >= 1, WAIT_S)[0]
         status_pub.publish(
             NavigationStatus(

@@ -1,0 +1,120 @@
+"""Who may send what: token holders, source info, and the tick window of commands."""
+
+from __future__ import annotations
+
+import threading
+import time
+from collections.abc import Iterator
+from contextlib import ExitStack, contextmanager
+
+import pytest
+import zenoh
+
+from common.bus import (
+    FOREIGN,
+    IMPLAUSIBLE,
+    BusCounters,
+    LocalHub,
+    Publisher,
+    TokenHolders,
+    TypedSubscriber,
+    UnusableMessageError,
+    declare_alive,
+    open_local_hub,
+    open_session,
+    sender_of,
+    unique_namespace,
+)
+from common.messages import NavigationStatus, Time, VelocityCommand, encode
+from services.simulator.__main__ import Mailbox
+
+WAIT_S = 10.0
+
+
+@contextmanager
+def hub_and_two_clients() -> Iterator[tuple[LocalHub, zenoh.Session, zenoh.Session]]:
+    with ExitStack() as stack:
+        hub = stack.enter_context(open_local_hub(namespace=unique_namespace("antnav-trust")))
+        first = stack.enter_context(open_session(hub.bus.client_options()))
+        second = stack.enter_context(open_session(hub.bus.client_options()))
+        yield hub, first, second
+
+
+def _command(tick: int) -> VelocityCommand:
+    return VelocityCommand(stamp=Time.from_seconds(0.1 * tick), tick=tick, v_mps=0.5, w_rps=0.0)
+
+
+def _wait(predicate: object, what: str) -> None:
+    deadline = time.monotonic() + WAIT_S
+    while not predicate():  # type: ignore[operator]
+        assert time.monotonic() < deadline, f"timed out waiting for {what}"
+        time.sleep(0.01)
+
+
+def test_a_subscriber_with_senders_takes_only_the_token_holders_messages() -> None:
+    with hub_and_two_clients() as (hub, planner, stranger):
+        topics = hub.bus.topics
+        counters = BusCounters()
+        got: list[VelocityCommand] = []
+        holders = TokenHolders(hub.session, topics, "local_planner")
+        subscriber = TypedSubscriber(
+            hub.session, topics.cmd_vel, VelocityCommand, got.append,
+            counters=counters, senders=holders,
+        )  # fmt: skip
+        with declare_alive(planner, topics, "local_planner") as presence:
+            assert holders.wait(WAIT_S) and presence.zid in holders.zids
+            ours = Publisher(planner, topics.cmd_vel, VelocityCommand)
+            theirs = Publisher(stranger, topics.cmd_vel, VelocityCommand)
+            ours.publish(_command(1))
+            theirs.publish(_command(2))  # source info, but not the holder's
+            stranger.put(topics.cmd_vel, encode(_command(3)))  # no source info at all
+            _wait(lambda: got and counters.refusals(FOREIGN) == 2, "one taken, two refused")
+            assert [m.tick for m in got] == [1]
+        _wait(lambda: not holders.zids, "the token gone")
+        ours.publish(_command(4))  # the token's gone: its former holder is a stranger now
+        _wait(lambda: counters.refusals(FOREIGN) == 3, "the third refusal")
+        assert [m.tick for m in got] == [1]
+        assert counters.as_status_counters()[f"foreign:{topics.cmd_vel}"] == 3
+        subscriber.undeclare()
+        holders.undeclare()
+
+
+def test_every_publish_carries_its_publishers_id_and_a_sequence_number() -> None:
+    with hub_and_two_clients() as (hub, publisher_session, _):
+        topics = hub.bus.topics
+        samples: list[zenoh.Sample] = []
+        arrived = threading.Event()
+
+        def on_sample(sample: zenoh.Sample) -> None:
+            samples.append(sample)
+            if len(samples) == 3:
+                arrived.set()
+
+        subscriber = hub.session.declare_subscriber(topics.cmd_vel, on_sample)
+        time.sleep(0.2)
+        publisher = Publisher(publisher_session, topics.cmd_vel, VelocityCommand)
+        for tick in range(3):
+            publisher.publish(_command(tick))
+        assert arrived.wait(WAIT_S)
+        assert {sender_of(s) for s in samples} == {str(publisher_session.info.zid())}
+        assert [s.source_info.source_sn for s in samples if s.source_info] == [0, 1, 2]
+        assert all(s.congestion_control == zenoh.CongestionControl.DROP for s in samples)
+        assert all(s.priority == zenoh.Priority.REAL_TIME for s in samples)
+        subscriber.undeclare()
+
+
+def test_the_simulator_refuses_an_answer_to_a_tick_it_has_not_published() -> None:
+    mailbox = Mailbox()
+    mailbox.current_tick = 40
+    mailbox.on_command(_command(40))
+    with pytest.raises(UnusableMessageError) as refused:
+        mailbox.on_command(_command(10**12))
+    assert refused.value.reason == IMPLAUSIBLE
+    status = NavigationStatus(
+        stamp=Time.from_seconds(0.0), tick=41, status="reached", reason="", replans=0,
+        distance_to_goal_m=0.0,
+    )  # fmt: skip
+    with pytest.raises(UnusableMessageError):
+        mailbox.on_status(status)
+    assert mailbox.latest_command is not None and mailbox.latest_command.tick == 40
+    assert mailbox.final_status is None
