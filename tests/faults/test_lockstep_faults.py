@@ -122,12 +122,17 @@ def test_without_the_global_planner_the_robot_follows_its_plan_and_replans_wait_
                 s.tick for s in run.nav.since(back) if s.plan_request_id not in ("", first_plan)
             ]
 
-        run.wait_until(lambda: bool(adopted()), 60.0, "a replan adopted")
-        # Each attempt held its tick (back-off in wall time): simulated time did not race
-        # to the time limit while the global planner was away.
+        run.wait_until(lambda: bool(adopted()), 120.0, "a replan adopted")
+        # Each attempt held its tick (back-off in wall time, up to 1 s): simulated time did
+        # not race to the time limit while the global planner was away.  At most one tick
+        # per attempt, so about one per wall second however long the restart took on this
+        # machine (racing, it would be hundreds per second).
         waited_ticks = min(adopted()) - min(failed())
-        print(f"{sig.name}: replan adopted {waited_ticks} ticks after the first failure")
-        assert waited_ticks <= 40, f"{waited_ticks} ticks went by waiting for the plan"
+        wall = {item.msg.tick: item.wall_s for item in run.nav.items}
+        waited_s = wall[min(adopted())] - wall[min(failed())]
+        print(f"{sig.name}: replan adopted {waited_ticks} ticks, {waited_s:.1f} s after "
+              "the first failure")  # fmt: skip
+        assert waited_ticks <= 10 + 2 * waited_s, f"{waited_ticks} ticks in {waited_s:.1f} s"
         _assert_completed(run)
     counters = run.counters("local_planner")
     assert counters["plan_failures"] >= 3, counters
