@@ -1,4 +1,13 @@
-"""`antnav inspect FILE.mcap`: channels, schemas, message counts and time span of a recording."""
+"""`antnav inspect FILE.mcap`: channels, schemas, message counts and time span of a recording.
+
+Also what the recorder could not keep (its ``antnav.recorder`` counts: samples
+dropped from its queue, missed on the way) and what a damaged file lost.  A
+file whose writer did not finish (a torn tail) is read up to its last whole
+record: a warning line on stderr, exit 0.  A damaged file (a chunk that does
+not decompress, bytes that are no MCAP record: e.g. two writers in one file)
+gets the report of what could be read and one error line on stderr naming the
+file and what was skipped, exit 2; so does a file that is missing or not MCAP.
+"""
 
 from __future__ import annotations
 
@@ -8,7 +17,7 @@ from typing import Any
 
 import msgspec
 
-from antnav.errors import EXIT_OK, CliError, require_readable_file
+from antnav.errors import EXIT_BAD_INPUT, EXIT_OK, CliError, require_readable_file
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -24,11 +33,20 @@ def run(args: argparse.Namespace) -> int:
         summary = inspect_recording(args.file)
     except RecordingError as err:
         raise CliError("bad_recording", str(err)) from None
+    problem = summary.problem()
     if args.json:
-        sys.stdout.write(msgspec.json.encode(_as_json(summary)).decode() + "\n")
-        return EXIT_OK
-    for line in format_summary(summary):
-        print(line)
+        report = _as_json(summary)
+        if summary.damaged:
+            report["error"] = {"code": "damaged_recording", "message": problem}
+        sys.stdout.write(msgspec.json.encode(report).decode() + "\n")
+    else:
+        for line in format_summary(summary):
+            print(line)
+    if summary.damaged:
+        print(f"antnav: error: {problem}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    if problem is not None and not summary.being_written:
+        print(f"antnav: warning: {problem}", file=sys.stderr)
     return EXIT_OK
 
 
@@ -47,12 +65,21 @@ def format_summary(summary: Any) -> list[str]:
         )
     )
     if not summary.has_summary:
-        reason = "writer did not finish" if not summary.has_footer else "writer wrote none"
+        if summary.being_written:
+            reason = "a recorder is still writing it"
+        else:
+            reason = "writer did not finish" if not summary.has_footer else "writer wrote none"
         lines.append(
             f"recovered {summary.recovered_messages} messages (file has no summary: {reason})"
         )
         if summary.truncated:
             lines.append("the file ends inside a record: that torn tail was skipped")
+    if summary.damaged:
+        lines.append(f"damaged:   {summary.damage.explain()}")
+        lines.extend(f"  {problem}" for problem in summary.damage.problems[1:6])
+        if len(summary.damage.problems) > 6:
+            lines.append(f"  ... and {len(summary.damage.problems) - 6} more")
+    lines.extend(_gap_lines(summary))
     if summary.channels:
         width = max(len(channel.topic) for channel in summary.channels)
         schema_width = max(len(channel.schema_name) for channel in summary.channels)
@@ -74,22 +101,76 @@ def format_summary(summary: Any) -> list[str]:
     return lines
 
 
+def _gap_lines(summary: Any) -> list[str]:
+    """The ``gaps:`` line (and one line per key with a gap) from the recorder's counts."""
+    from common.recording import recorder_counts
+
+    counts = recorder_counts(summary)
+    if counts is None:
+        if summary.metadata.get("antnav", {}).get("service") == "recorder":
+            return [
+                "gaps:      not counted (no antnav.recorder counts in the file: its recorder "
+                "was killed before it finished, or is older)"
+            ]
+        return []
+    totals = _gap_totals(counts)
+    with_gaps = {
+        key: c for key, c in sorted(counts.items()) if c.get("dropped", 0) or c.get("missed", 0)
+    }
+    if not with_gaps:
+        return [f"gaps:      none ({totals['received']} received, 0 dropped, 0 missed)"]
+    lines = [
+        f"gaps:      {totals['dropped']} dropped, {totals['missed']} missed of "
+        f"{totals['received']} received, on {len(with_gaps)} keys "
+        "(dropped: the recorder's queue was full; missed: never arrived)"
+    ]
+    width = max(len(key) for key in with_gaps)
+    for key, c in with_gaps.items():
+        lines.append(
+            f"  {key:<{width}}  received {c.get('received', 0):>7}  "
+            f"dropped {c.get('dropped', 0):>6}  missed {c.get('missed', 0):>6}"
+        )
+    return lines
+
+
+def _gap_totals(counts: dict[str, dict[str, int]]) -> dict[str, int]:
+    return {
+        kind: sum(c.get(kind, 0) for c in counts.values())
+        for kind in ("received", "dropped", "missed")
+    }
+
+
 def _seconds(stamp_ns: int | None) -> str:
     return "-" if stamp_ns is None else f"{stamp_ns / 1e9:.3f}"
 
 
 def _as_json(summary: Any) -> dict[str, Any]:
+    from common.recording import recorder_counts
+
+    counts = recorder_counts(summary)
+    gaps = None
+    if counts is not None:
+        gaps = {
+            **_gap_totals(counts),
+            "keys": {
+                key: {kind: c.get(kind, 0) for kind in ("received", "dropped", "missed")}
+                for key, c in sorted(counts.items())
+            },
+        }
     return {
         "file": str(summary.path),
         "has_summary": summary.has_summary,
         "has_footer": summary.has_footer,
         "truncated": summary.truncated,
+        "being_written": summary.being_written,
         "recovered_messages": summary.recovered_messages,
         "message_count": summary.message_count,
         "start_time_ns": summary.start_time_ns,
         "end_time_ns": summary.end_time_ns,
         "duration_s": summary.duration_s,
         "library": summary.library,
+        "damage": summary.damage.as_dict(),
+        "gaps": gaps,
         "channels": [
             {
                 "topic": c.topic,

@@ -13,9 +13,16 @@ The recording's namespace is the one the recorder wrote in the file's
 metadata; for a file without it, the namespace under which the recorded keys
 fit :mod:`common.topics`' layout best.
 
-Exit status: 0 after replaying, 2 for a bad file or bad arguments, 1 when the
-bus cannot be joined or a ``--wait-for`` service never appears (one line on
-stderr through :func:`antnav.errors.report`).
+A damaged or truncated file is replayed as far as it can be read
+(:func:`common.recording.iter_recorded` skips damaged chunks and stops at a
+torn tail): one line on stderr names the file, what is wrong and how much was
+skipped, before the replay starts — a warning for a torn tail (what a killed
+recorder leaves), an error for damage.
+
+Exit status: 0 after replaying, also a file with a torn tail; 2 for a bad
+file (missing, not MCAP, or damaged: after replaying what could be read) or
+bad arguments; 1 when the bus cannot be joined or a ``--wait-for`` service
+never appears (one line on stderr through :func:`antnav.errors.report`).
 """
 
 from __future__ import annotations
@@ -28,7 +35,7 @@ from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
-from antnav.errors import EXIT_OK, CliError, require_readable_file
+from antnav.errors import EXIT_BAD_INPUT, EXIT_OK, CliError, require_readable_file
 from common.arguments import positive_float
 
 if TYPE_CHECKING:
@@ -188,7 +195,12 @@ def run(args: argparse.Namespace) -> int:
     import zenoh
 
     from common.bus import BusError, BusOptions, mesh_from_args, open_session, wait_for_services
-    from common.recording import RecordingError, inspect_recording, iter_recorded
+    from common.recording import (
+        RecordingDamage,
+        RecordingError,
+        inspect_recording,
+        iter_recorded,
+    )
     from common.topics import TopicError
 
     require_readable_file(args.file, "bad_recording")
@@ -213,6 +225,10 @@ def run(args: argparse.Namespace) -> int:
         raise CliError("bad_argument", str(err)) from None
     if not keys:
         raise CliError("bad_recording", f"{args.file}: nothing to replay")
+    problem = summary.problem()
+    if problem is not None:  # said before a replay that may take long
+        level = "error" if summary.damaged else "warning"
+        print(f"antnav: {level}: {problem}; replaying those", file=sys.stderr, flush=True)
 
     speed = None if args.fast else args.speed
     try:
@@ -243,7 +259,8 @@ def run(args: argparse.Namespace) -> int:
 
             # The map is latched state: like the map server, answer late joiners' queries.
             queryable = session.declare_queryable(map_key, serve_map)
-            stats = replay(iter_recorded(args.file, topics=list(keys)), keys, publish, speed)
+            records = iter_recorded(args.file, topics=list(keys), damage=RecordingDamage())
+            stats = replay(records, keys, publish, speed)
             queryable.undeclare()
             for publisher in publishers.values():
                 publisher.undeclare()
@@ -257,4 +274,4 @@ def run(args: argparse.Namespace) -> int:
         f"{remapped} in {stats.wall_s:.3f} s",
         file=sys.stdout,
     )
-    return EXIT_OK
+    return EXIT_BAD_INPUT if summary.damaged else EXIT_OK

@@ -7,6 +7,25 @@ mission outcome, stops everything cleanly and prints the outcome with the
 field names of ``antnav navigate --json``.  With ``--secure`` the hub checks
 users and rights (:mod:`common.security`, fresh credentials for the run) and
 each service joins as its own user.
+
+The recording: ``--record FILE``, else a new file
+``recordings/<scenario>-<YYYYmmdd-HHMMSS>-<6 hex digits>.mcap`` that the
+launcher creates exclusively (``O_EXCL``), so two deployments started in the
+same second never share one (the recorder also locks its file).
+
+A failed recording never stops the mission.  The launcher learns of it from
+the recorder's exit status: :data:`services.recorder.core.EXIT_WRITE_FAILED`
+while the mission runs (disk full, an I/O error: the recorder stopped, the
+mission goes on unrecorded), or any non-zero status once it is stopped at the
+end.  The reason is the recorder's last ``recorder: error:`` log line; the
+launcher prints ``antnav up: warning: recording failed: <reason>`` on stderr
+at once and reports it as ``recording_error`` in the outcome (null when the
+recording is fine).  (A recorder that crashes in any other way mid-mission is
+a failed service, as any other: exit 3, or a restart with ``--restart``.)
+
+Exit status: 0 goal reached and recorded; :data:`EXIT_RECORDING_FAILED` (4)
+goal reached but the recording failed; 3 not reached, whatever the recording
+(a failed mission outranks a failed recording); 2 bad scenario.
 """
 
 from __future__ import annotations
@@ -14,9 +33,11 @@ from __future__ import annotations
 import argparse
 import contextlib
 import queue
+import secrets
 import sys
 import tempfile
 import time
+from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -37,6 +58,10 @@ if TYPE_CHECKING:
 DEFAULT_SCENARIO = "paper-20x20-dynamic"
 READY_TIMEOUT_S = 120.0
 """Cold numba caches compile for a while on a fresh clone; warm starts take seconds."""
+EXIT_RECORDING_FAILED = 4
+"""Exit status when the goal was reached but the recording failed (``recording_error``)."""
+RECORDER_ERROR_PREFIX = "recorder: error: "
+"""How the recorder's one-line reason for failing starts in its log."""
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -75,9 +100,69 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--quiet", action="store_true", help="no live status line")
 
 
-def default_recording_path(scenario_name: str) -> Path:
+def default_recording_path(scenario_name: str, folder: Path = Path("recordings")) -> Path:
+    """A new, empty ``<folder>/<scenario>-<YYYYmmdd-HHMMSS>-<6 hex digits>.mcap``.
+
+    Created exclusively (``O_EXCL``): no other run, not even one started in the
+    same second, can be handed the same file.  The recorder then locks it.
+    """
     stamp = time.strftime("%Y%m%d-%H%M%S")
-    return Path("recordings") / f"{scenario_name}-{stamp}.mcap"
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        for _ in range(100):
+            path = folder / f"{scenario_name}-{stamp}-{secrets.token_hex(3)}.mcap"
+            try:
+                with open(path, "xb"):
+                    return path
+            except FileExistsError:
+                continue
+    except OSError as err:
+        raise CliError("bad_recording", f"cannot create a recording in {folder}: {err}") from None
+    raise CliError("bad_recording", f"cannot create a new recording name in {folder}")
+
+
+@dataclass
+class RecordingState:
+    """What the launcher knows of the recording: None while it is fine."""
+
+    error: str | None = None
+
+    def note_failure(self, recorder: ServiceProcess, quiet: bool) -> None:
+        """Take the failed recorder's reason (once) and warn on stderr at once."""
+        if self.error is not None:
+            return
+        self.error = _recorder_failure(recorder)
+        newline = "" if quiet else "\n"  # after the live status line
+        print(f"{newline}antnav up: warning: recording failed: {self.error}", file=sys.stderr)
+
+
+def _recorder_failure(recorder: ServiceProcess) -> str:
+    """The recorder's own one-line reason from its log, else its exit status and log."""
+    try:
+        lines = recorder.log_path.read_text(errors="replace").splitlines()
+    except OSError:
+        lines = []
+    for line in reversed(lines):
+        if line.startswith(RECORDER_ERROR_PREFIX):
+            return line[len(RECORDER_ERROR_PREFIX) :].strip()
+    return (
+        f"the recorder exited with status {recorder.exit_code()} (log {recorder.log_path}); "
+        "antnav inspect reads its file up to the last flush"
+    )
+
+
+def _recording_failed(service: ServiceProcess) -> bool:
+    """Whether ``service`` is a recorder that stopped because writing failed."""
+    from services.recorder.core import EXIT_WRITE_FAILED
+
+    return service.name == "recorder" and service.exit_code() == EXIT_WRITE_FAILED
+
+
+def _remove_if_empty(path: Path) -> None:
+    """Remove a reserved recording the recorder never wrote to."""
+    with contextlib.suppress(OSError):
+        if path.stat().st_size == 0:
+            path.unlink()
 
 
 def service_arguments(args: argparse.Namespace, scenario: Path, record: Path | None) -> dict:
@@ -116,6 +201,7 @@ def run(args: argparse.Namespace) -> int:
     if not args.no_record:
         record = Path(args.record) if args.record else default_recording_path(scenario.name)
         record.parent.mkdir(parents=True, exist_ok=True)
+    recording = RecordingState()
     log_dir = Path(args.log_dir) if args.log_dir else default_log_dir()
     timeout_s = args.timeout_s or args.missions * max(120.0, 4.0 * scenario.time_limit_s)
 
@@ -123,6 +209,8 @@ def run(args: argparse.Namespace) -> int:
     latest: dict[str, NavigationStatus] = {}
 
     with contextlib.ExitStack() as stack:
+        if record is not None and not args.record:
+            stack.callback(_remove_if_empty, record)
         profile = _secure_profile(args, stack)
         router_config = None if profile is None else str(profile.router_config)
         hub = stack.enter_context(
@@ -141,16 +229,21 @@ def run(args: argparse.Namespace) -> int:
         outcome_sub = TypedSubscriber(hub.session, topics.outcome, MissionOutcome, outcomes.put)
         try:
             deployment.start_all()
-            _wait_ready(hub.session, topics, names, deployment)
+            _wait_ready(hub.session, topics, names, deployment, recording, args.quiet)
             _say(args, f"antnav up: {', '.join(names)} ready; scenario {scenario.name}")
             deadline = time.monotonic() + timeout_s
             missions = [
-                _wait_outcome(args, deployment, outcomes, latest, deadline - time.monotonic())
+                _wait_outcome(
+                    args, deployment, outcomes, latest, deadline - time.monotonic(), recording
+                )
                 for _ in range(args.missions)
             ]
         finally:
             exit_codes = _stop(deployment)
             del status_sub, outcome_sub
+        recorder = deployment.services.get("recorder")
+        if recorder is not None and exit_codes.get("recorder") not in (0, None):
+            recording.note_failure(recorder, args.quiet)
     result = _outcome_dict(missions[-1])
     if args.missions > 1:
         result["missions"] = [_outcome_dict(outcome) for outcome in missions]
@@ -158,13 +251,16 @@ def run(args: argparse.Namespace) -> int:
         result["collisions"] = sum(outcome.collisions for outcome in missions)
     result["planner"] = result["planner"] or args.planner
     result["recording"] = str(record) if record else None
+    result["recording_error"] = recording.error
     result["restarts"] = {n: s.restarts for n, s in deployment.services.items() if s.restarts}
     result["exit_codes"] = exit_codes
     if args.json:
         sys.stdout.write(msgspec.json.encode(result).decode() + "\n")
     else:
         _print_summary(result)
-    return EXIT_OK if result["reached"] else EXIT_NO_RESULT
+    if not result["reached"]:
+        return EXIT_NO_RESULT
+    return EXIT_RECORDING_FAILED if recording.error is not None else EXIT_OK
 
 
 def _secure_profile(args: argparse.Namespace, stack: contextlib.ExitStack) -> SecureProfile | None:
@@ -182,14 +278,24 @@ def _secure_profile(args: argparse.Namespace, stack: contextlib.ExitStack) -> Se
 
 
 def _wait_ready(
-    session: zenoh.Session, topics: Topics, names: list[str], deployment: Deployment
+    session: zenoh.Session,
+    topics: Topics,
+    names: list[str],
+    deployment: Deployment,
+    recording: RecordingState,
+    quiet: bool,
 ) -> None:
-    """Wait for every token, failing early (with the log's tail) if a service dies."""
+    """Wait for every token, failing early (with the log's tail) if a service dies; a
+    recorder that stopped because writing failed is a failed recording, not a failure."""
     from common.bus import ServicesNotReadyError, wait_for_services
 
     deadline = time.monotonic() + READY_TIMEOUT_S
     while True:
         dead = deployment.crashed()
+        for service in [s for s in dead if _recording_failed(s)]:
+            recording.note_failure(service, quiet)
+            names = [name for name in names if name != service.name]
+            dead.remove(service)
         if dead:
             raise CliError("service_failed", _crash_message(dead[0]), EXIT_NO_RESULT)
         try:
@@ -213,6 +319,7 @@ def _wait_outcome(
     outcomes: queue.Queue[MissionOutcome],
     latest: dict[str, NavigationStatus],
     timeout_s: float,
+    recording: RecordingState,
 ) -> MissionOutcome:
     deadline = time.monotonic() + timeout_s
     shown = 0.0
@@ -225,12 +332,16 @@ def _wait_outcome(
         if now > deadline:
             raise CliError("timeout", f"no mission outcome after {timeout_s:g} s", EXIT_NO_RESULT)
         crashed = [s for s in deployment.crashed() if s.name != "simulator" or s.exit_code()]
+        for service in [s for s in crashed if _recording_failed(s)]:
+            recording.note_failure(service, args.quiet)  # the mission goes on unrecorded
+            crashed.remove(service)
         if crashed:
             if not args.restart:
                 raise CliError("service_failed", _crash_message(crashed[0]), EXIT_NO_RESULT)
-            deployment.restart_crashed(
-                lambda s: _say(args, f"antnav up: restarting {s.name} ({_crash_message(s)})")
-            )
+            for service in crashed:  # Deployment.restart_crashed, minus a failed recording
+                if service.exit_code() != 0:
+                    _say(args, f"antnav up: restarting {service.name} ({_crash_message(service)})")
+                    deployment.restart(service.name)
         if not args.quiet and now - shown > 0.5 and "last" in latest:
             shown = now
             _status_line(latest["last"])
@@ -266,7 +377,7 @@ def _print_summary(result: dict[str, object]) -> None:
     print()
     for key in ("scenario", "planner", "reached", "reason", "trajectory_length_m",
                 "time_to_goal_s", "replans", "collisions", "min_clearance_m",
-                "compute_ms_per_step", "recording"):  # fmt: skip
+                "compute_ms_per_step", "recording", "recording_error"):  # fmt: skip
         print(f"{key:<22s}{result.get(key)}")
 
 

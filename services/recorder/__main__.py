@@ -3,28 +3,53 @@
 Subscribes to ``{ns}/**``, asks the map queryable once for the latched map
 (so a recorder started after the map server still has it), announces the
 ``recorder`` liveliness token when ready, publishes its ``ServiceStatus``
-(counters ``recorded:<key>``, ``viz:<topic>``, ...) twice a second, flushes the
-file every 0.25 s (:mod:`common.recording`) and on SIGINT/SIGTERM finishes
-the file (summary, indexes) before it exits.
+twice a second, flushes the file every 0.25 s (:mod:`common.recording`) and on
+SIGINT/SIGTERM finishes the file (summary, indexes) before it exits.
 
-Killed instead (SIGKILL, a crash), it leaves a file without a summary that
-``antnav inspect`` reads up to its last flush: every message but at most
-those of the last 0.5 s (:data:`common.recording.LOSS_BOUND_S`).  With
-``--no-overwrite`` an existing file is kept and the recording goes to the first
-free ``FILE.<n>.mcap`` instead: what ``antnav up --restart`` starts a
-restarted recorder with, so it never truncates the crashed one's file.
+A best-effort observer (:mod:`services.recorder.core`): Zenoh's callback only
+queues each sample (constant time, never blocking), a writer thread writes
+them, and what the recorder could not keep is counted instead of waited for:
+``received:<key>``, ``dropped:<key>`` (its queue was full), ``missed:<key>``
+(gaps in the publishers' sequence numbers), next to ``recorded:<key>``,
+``viz:<topic>``, ``skipped:<key>`` ... in its status, and at close in the
+file's ``antnav.recorder`` metadata record (``antnav inspect`` shows them).
+On a clean stop the subscriber goes first, then the queue is drained, then
+the file is finished: nothing that arrived is lost.  At start the recorder
+lowers its own CPU priority (``--nice``, default 10): on a busy machine the
+telemetry yields to the control processes, never the other way round.
+
+The output file is locked for the recorder's life (``flock``): a second
+recorder of the same file exits 2 without touching it.  Killed instead
+(SIGKILL, a crash), it leaves a file without a summary that ``antnav inspect``
+reads up to its last flush: every message but at most those of the last 0.5 s
+(:data:`common.recording.LOSS_BOUND_S`).  With ``--no-overwrite`` an existing
+file is kept and the recording goes to the first free ``FILE.<n>.mcap``
+instead (created exclusively): what ``antnav up --restart`` starts a restarted
+recorder with, so it never truncates the crashed one's file.
+
+When writing fails mid-run (disk full, I/O error) the recorder stops
+recording, prints one line (``recorder: error: cannot write FILE: No space
+left on device (ENOSPC); kept at least N messages, up to t=T s; the file up to
+there is readable``), publishes a last ``stopping`` status with
+``write_failed: 1`` and ``kept_messages``, and exits 4
+(:data:`~services.recorder.core.EXIT_WRITE_FAILED`).  The file is closed as it
+is: ``antnav inspect`` reads it up to the failed write.
 
 Exit status: 0 after a clean stop, 1 if the bus cannot be joined, 2 for bad
-arguments or an output file that cannot be written (one line on stderr).
+arguments or an output file that cannot be opened (missing folder rights, held
+by another recorder; one line on stderr), 4 when writing failed mid-run.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import logging
+import os
 import sys
+import threading
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
 import zenoh
@@ -41,13 +66,31 @@ from common.bus import (
     options_from_args,
 )
 from common.messages import ServiceStatus, Time
-from common.recording import McapRecorder, RecordingError
+from common.recording import (
+    RECORDER_METADATA,
+    McapRecorder,
+    RecordingBusyError,
+    RecordingError,
+)
 from common.service_main import service_main
-from services.recorder.core import RecorderCore, VizOptions
+from services.recorder.core import (
+    EXIT_WRITE_FAILED,
+    RecorderCore,
+    RecorderPipeline,
+    SampleQueue,
+    VizOptions,
+    sample_source,
+)
 
 SERVICE = "recorder"
 STATUS_PERIOD_S = 0.5
 MAP_QUERY_TIMEOUT_S = 2.0
+DEFAULT_NICE = 10
+"""How much the recorder lowers its CPU priority at start (``os.nice``)."""
+DELIVERY_TIMEOUT_S = 2.0
+"""At stop, how long to wait for Zenoh's callback thread to hand over what it still held."""
+DRAIN_TIMEOUT_S = 30.0
+"""At stop, the longest the writer may take to write what is queued (a full queue)."""
 
 log = logging.getLogger("antnav.recorder")
 
@@ -84,14 +127,16 @@ def build_parser() -> argparse.ArgumentParser:
         help="radius of the detection circle drawn around the robot, 0 for none "
         "(default %(default)s, the simulator's)",
     )
+    parser.add_argument(
+        "--nice",
+        type=int,
+        default=DEFAULT_NICE,
+        metavar="N",
+        help="lower the recorder's CPU priority by N at start, 0 to keep it "
+        "(default %(default)s: telemetry yields to control on a busy machine)",
+    )
     add_bus_arguments(parser)
     return parser
-
-
-def _schema_of(encoding: zenoh.Encoding) -> str | None:
-    """``antnav.Odometry`` from ``application/json;antnav.Odometry``."""
-    _, _, schema = str(encoding).partition(";")
-    return schema or None
 
 
 def free_output_path(path: Path) -> Path:
@@ -103,69 +148,148 @@ def free_output_path(path: Path) -> Path:
     return candidate
 
 
+def open_output(path: Path, *, no_overwrite: bool, metadata: dict[str, str]) -> McapRecorder:
+    """The locked recorder of ``path``; with ``no_overwrite`` of the first free
+    ``<stem>.<n><suffix>``, created exclusively (so two restarts never share one)."""
+    if not no_overwrite:
+        return McapRecorder(path, metadata=metadata)
+    for _ in range(1000):
+        candidate = free_output_path(path)
+        try:
+            recorder = McapRecorder(candidate, metadata=metadata, create_new=True)
+        except RecordingBusyError:  # another process took that name first
+            continue
+        if candidate != path:
+            log.info("%s exists: kept; recording to %s", path, candidate)
+        return recorder
+    raise RecordingError(f"cannot record next to {path}: no free FILE.<n>.mcap name")
+
+
+def lower_priority(increment: int) -> None:
+    """``os.nice(increment)``, errors ignored: telemetry yields the CPU to control."""
+    if increment > 0:
+        with contextlib.suppress(OSError):
+            os.nice(increment)
+
+
 def run(args: argparse.Namespace, options: BusOptions) -> int:
-    """Record until SIGINT/SIGTERM; the exit status."""
+    """Record until SIGINT/SIGTERM (or a write error); the exit status."""
+    lower_priority(args.nice)
     topics = options.topics
-    output = Path(args.output)
-    if args.no_overwrite:
-        output = free_output_path(output)
-        if output != Path(args.output):
-            log.info("%s exists: kept; recording to %s", args.output, output)
     shutdown = install_signal_handlers()
     viz = VizOptions(
         robot_radius_m=args.robot_radius_m,
         detection_radius_m=args.detection_radius_m or None,
     )
     metadata = {"namespace": topics.namespace, "robot": topics.robot, "service": SERVICE}
-    with McapRecorder(output, metadata=metadata) as recorder:
-        core = RecorderCore(recorder, topics, viz=viz, draw=not args.no_viz)
-
-        def on_sample(sample: zenoh.Sample) -> None:
-            try:
-                if sample.kind != zenoh.SampleKind.PUT:
-                    return
-                core.on_sample(
-                    str(sample.key_expr),
-                    sample.payload.to_bytes(),
-                    receive_ns=time.time_ns(),
-                    schema_hint=_schema_of(sample.encoding),
-                )
-            except Exception:  # never raise into Zenoh; the file stays usable
-                log.exception("could not record a sample on %s", sample.key_expr)
-
-        def on_map_reply(reply: zenoh.Reply) -> None:
-            if reply.ok is not None:
-                on_sample(reply.ok)
-
+    recorder = open_output(Path(args.output), no_overwrite=args.no_overwrite, metadata=metadata)
+    core = RecorderCore(recorder, topics, viz=viz, draw=not args.no_viz)
+    failed = threading.Event()
+    pipeline = RecorderPipeline(core, SampleQueue(), on_failure=lambda _err: failed.set())
+    pipeline.start()
+    try:
         with open_session(options) as session:
-            counters = BusCounters()
-            status = Publisher(session, topics.status(SERVICE), ServiceStatus, counters=counters)
-
-            def publish_status(state: str) -> None:
-                status.publish(
-                    ServiceStatus(
-                        stamp=Time.now(),
-                        service=SERVICE,
-                        state=state,  # type: ignore[arg-type]
-                        counters={**core.counters(), **counters.as_status_counters()},
-                    )
-                )
-
-            publish_status("starting")
-            subscriber = session.declare_subscriber(topics.everything, on_sample)
-            session.get(topics.map, on_map_reply, timeout=MAP_QUERY_TIMEOUT_S)
-            token = declare_alive(session, topics, SERVICE)
-            log.info("recording %s to %s (%s)", topics.everything, output, describe(options))
-            publish_status("ready")
-            while not shutdown.wait(STATUS_PERIOD_S):
-                publish_status("ready")
-            publish_status("stopping")
-            token.undeclare()
-            subscriber.undeclare()
-            status.undeclare()
+            _record(session, options, recorder, pipeline, shutdown, failed)
+    finally:
+        pipeline.stop(DRAIN_TIMEOUT_S)
+        _finish(recorder, pipeline)
+    if recorder.failure is not None:
+        print(f"{SERVICE}: error: {recorder.failure}", file=sys.stderr, flush=True)
+        return EXIT_WRITE_FAILED
     recorded = core.recorded()
-    log.info("wrote %s: %d messages on %d keys", output, sum(recorded.values()), len(recorded))
+    log.info(
+        "wrote %s: %d messages on %d keys", recorder.path, sum(recorded.values()), len(recorded)
+    )
     return 0
+
+
+def _record(
+    session: zenoh.Session,
+    options: BusOptions,
+    recorder: McapRecorder,
+    pipeline: RecorderPipeline,
+    shutdown: threading.Event,
+    failed: threading.Event,
+) -> None:
+    """Subscribe, announce, report; at the end drain, finish the file, say goodbye."""
+    topics = options.topics
+    queue = pipeline.queue
+    counters = BusCounters()
+    status = Publisher(session, topics.status(SERVICE), ServiceStatus, counters=counters)
+
+    def publish_status(state: str) -> None:
+        status.publish(
+            ServiceStatus(
+                stamp=Time.now(),
+                service=SERVICE,
+                state=state,  # type: ignore[arg-type]
+                counters={**pipeline.counters(), **counters.as_status_counters()},
+            )
+        )
+
+    def on_sample(sample: zenoh.Sample) -> None:
+        # Constant time, never blocking: the writer thread does the rest.
+        if sample.kind == zenoh.SampleKind.PUT:
+            queue.offer(
+                str(sample.key_expr),
+                sample.payload.to_bytes(),
+                time.time_ns(),
+                str(sample.encoding),
+                sample_source(sample.source_info),
+            )
+
+    def on_map_reply(reply: zenoh.Reply) -> None:
+        if reply.ok is not None:
+            on_sample(reply.ok)
+
+    publish_status("starting")
+    delivered = threading.Event()  # Zenoh's callback thread has handed over its last sample
+    subscriber = session.declare_subscriber(
+        topics.everything, zenoh.handlers.Callback(on_sample, delivered.set)
+    )
+    session.get(topics.map, on_map_reply, timeout=MAP_QUERY_TIMEOUT_S)
+    token = declare_alive(session, topics, SERVICE)
+    log.info("recording %s to %s (%s)", topics.everything, recorder.path, describe(options))
+    publish_status("ready")
+    _until_stopped(
+        lambda: shutdown.is_set() or pipeline.write_failure is not None,
+        failed,
+        lambda: publish_status("ready"),
+    )
+    token.undeclare()
+    subscriber.undeclare()
+    if pipeline.write_failure is None and not delivered.wait(DELIVERY_TIMEOUT_S):
+        log.warning("Zenoh still held samples %g s after the subscriber went", DELIVERY_TIMEOUT_S)
+    if not pipeline.stop(DRAIN_TIMEOUT_S):
+        log.warning("%d samples still queued after %g s: not written", len(queue), DRAIN_TIMEOUT_S)
+    _finish(recorder, pipeline)
+    publish_status("stopping")  # the last word: every count final, write_failed if it did
+    status.undeclare()
+
+
+def _until_stopped(
+    stopped: Callable[[], bool], failed: threading.Event, report: Callable[[], None]
+) -> None:
+    """Until ``stopped()`` (SIGINT/SIGTERM, a write failure), calling ``report`` every
+    status period; ``failed`` cuts the wait short."""
+    next_report = time.monotonic() + STATUS_PERIOD_S
+    while not stopped():
+        failed.wait(min(0.1, max(0.0, next_report - time.monotonic())))
+        if time.monotonic() >= next_report:
+            report()
+            next_report += STATUS_PERIOD_S
+
+
+def _finish(recorder: McapRecorder, pipeline: RecorderPipeline) -> None:
+    """The counts into the metadata, then summary, indexes, footer (idempotent).  After a
+    write failure the file is closed as it is; ``recorder.failure`` says why."""
+    if recorder.closed:
+        return
+    with contextlib.suppress(RecordingError):
+        if recorder.failure is None:
+            recorder.add_metadata(RECORDER_METADATA, pipeline.metadata())
+    with contextlib.suppress(RecordingError):
+        recorder.close()
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -3,18 +3,24 @@
 from __future__ import annotations
 
 import argparse
+import re
+import subprocess
+import sys
 import threading
+import time
 from pathlib import Path
 
 import pytest
 import zenoh
+from mcap.reader import make_reader
 
 from antnav import replay_command
 from antnav.errors import CliError
 from common.bus import open_local_hub, unique_namespace
-from common.recording import McapRecorder, RecordedMessage, inspect_recording
+from common.recording import McapRecorder, RecordedMessage, inspect_recording, iter_recorded
 
 SOURCE = "antnav-rec"
+ANTNAV = Path(sys.executable).with_name("antnav")
 
 
 def _parse(argv: list[str]) -> argparse.Namespace:
@@ -155,3 +161,91 @@ def test_replay_republishes_payloads_into_another_namespace(tmp_path: Path) -> N
     assert [payload for _, payload, _ in received[1:]] == [b'{"i": %d}' % i for i in range(5)]
     assert received[1][2] == "application/json;antnav.Odometry"
     assert [reply.ok.payload.to_bytes() for reply in replies if reply.ok] == [b'{"map": true}']
+
+
+# --- damaged and truncated files, replayed by the command as a user runs it ---------------------
+
+
+def _record_many(path: Path, namespace: str, count: int = 2_000) -> None:
+    with McapRecorder(
+        path, chunk_size=2_048, flush_interval_s=None, metadata={"namespace": namespace}
+    ) as recorder:
+        recorder.add_topic(f"{namespace}/robot/odom", "antnav.Odometry", {"type": "object"})
+        for i in range(count):
+            t = 10**9 + i * 10**6
+            recorder.write(f"{namespace}/robot/odom", b'{"i": %d}' % i, t, t)
+
+
+def _replay_cli(path: Path, namespace: str) -> tuple[subprocess.CompletedProcess[str], int]:
+    """``antnav replay FILE --fast`` onto a hub of its own; the result and what arrived."""
+    arrived: list[bytes] = []
+    with open_local_hub(namespace=namespace) as hub:
+        subscriber = hub.session.declare_subscriber(
+            f"{namespace}/**", lambda sample: arrived.append(sample.payload.to_bytes())
+        )
+        result = subprocess.run(
+            [str(ANTNAV), "replay", str(path), "--fast", *hub.bus.cli_args()[:2]],
+            capture_output=True,
+            text=True,
+            timeout=120,
+            check=False,
+        )
+        expected = _replayed_count(result.stdout)
+        deadline = time.monotonic() + 20.0
+        while len(arrived) < expected and time.monotonic() < deadline:
+            time.sleep(0.05)
+        subscriber.undeclare()
+    return result, len(arrived)
+
+
+def _replayed_count(stdout: str) -> int:
+    match = re.search(r"replayed (\d+) messages", stdout)
+    return int(match.group(1)) if match else -1
+
+
+def test_a_damaged_file_replays_what_is_readable_with_one_error_line_and_exit_2(
+    tmp_path: Path,
+) -> None:
+    namespace = unique_namespace("replay-damaged")
+    path = tmp_path / "run.mcap"
+    _record_many(path, namespace)
+    with open(path, "rb") as fh:
+        summary = make_reader(fh).get_summary()
+    assert summary is not None
+    chunk = sorted(summary.chunk_indexes, key=lambda c: c.chunk_start_offset)[5]
+    data = bytearray(path.read_bytes())
+    for k in range(8):
+        data[chunk.chunk_start_offset + chunk.chunk_length // 2 + k] ^= 0x77
+    bad = tmp_path / "bad.mcap"
+    bad.write_bytes(bytes(data))
+    readable = inspect_recording(bad).message_count
+    assert 0 < readable < 2_000
+
+    result, arrived = _replay_cli(bad, namespace)
+    assert result.returncode == 2, result.stderr
+    assert "Traceback" not in result.stderr
+    (line,) = result.stderr.strip().splitlines()
+    assert line.startswith(f"antnav: error: {bad}: damaged MCAP file: chunk at byte ")
+    assert f"recovered {readable} messages; replaying those" in line
+    assert _replayed_count(result.stdout) == readable == arrived
+
+
+@pytest.mark.parametrize("fraction", [0.25, 0.5, 0.95])
+def test_a_truncated_file_replays_up_to_its_torn_tail_with_a_warning(
+    tmp_path: Path, fraction: float
+) -> None:
+    namespace = unique_namespace("replay-cut")
+    path = tmp_path / "run.mcap"
+    _record_many(path, namespace)
+    cut = tmp_path / "cut.mcap"
+    data = path.read_bytes()
+    cut.write_bytes(data[: int(len(data) * fraction)])
+    readable = len(list(iter_recorded(cut)))
+    assert readable > 0
+
+    result, arrived = _replay_cli(cut, namespace)
+    assert result.returncode == 0, result.stderr
+    assert "Traceback" not in result.stderr
+    for line in result.stderr.strip().splitlines():
+        assert line.startswith(f"antnav: warning: {cut}: ends inside a record"), line
+    assert _replayed_count(result.stdout) == readable == arrived

@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import errno
 import json
 import os
+import random
 import signal
 import subprocess
 import sys
@@ -16,10 +18,17 @@ from mcap.reader import make_reader
 
 from common.recording import (
     LOSS_BOUND_S,
+    MCAP_MAGIC,
+    RECORDER_METADATA,
     McapRecorder,
+    RecordingBusyError,
+    RecordingDamage,
     RecordingError,
+    RecordingWriteError,
     inspect_recording,
+    is_being_written,
     iter_recorded,
+    recorder_counts,
 )
 
 REPO = Path(__file__).resolve().parents[2]
@@ -260,3 +269,293 @@ def test_metadata_is_read_back_with_or_without_a_summary(tmp_path: Path) -> None
     cut = tmp_path / "cut.mcap"
     cut.write_bytes(path.read_bytes()[:-40])
     assert inspect_recording(cut).metadata == {"antnav": {"namespace": "lab/run7"}}
+
+
+# --- one writer per file ------------------------------------------------------------------
+
+
+def test_a_second_writer_of_a_locked_file_is_refused_and_leaves_it_untouched(
+    tmp_path: Path,
+) -> None:
+    path = tmp_path / "run.mcap"
+    first = McapRecorder(path, flush_interval_s=None)
+    first.add_topic("antnav/a", "antnav.A", {"type": "object"})
+    first.write("antnav/a", b"{}", 1, 1)
+    first.flush()
+    before = path.read_bytes()
+    with pytest.raises(RecordingBusyError, match="another process is writing it") as err:
+        McapRecorder(path)
+    assert str(path) in str(err.value) and "\n" not in str(err.value)
+    assert path.read_bytes() == before  # not truncated by the refused writer
+    assert is_being_written(path)
+    first.close()
+    assert not is_being_written(path)
+    assert inspect_recording(path).counts() == {"antnav/a": 1}
+    McapRecorder(path).close()  # once closed, the file can be written again
+
+
+def test_a_locked_file_is_refused_across_processes(tmp_path: Path) -> None:
+    path = tmp_path / "run.mcap"
+    holder = subprocess.Popen(
+        [
+            sys.executable,
+            "-c",
+            f"import sys; sys.path.insert(0, {str(REPO)!r})\n"
+            "from common.recording import McapRecorder\n"
+            f"r = McapRecorder({str(path)!r}, flush_interval_s=None)\n"
+            "r.add_topic('antnav/a', 'antnav.A', {'type': 'object'})\n"
+            "print('locked', flush=True)\nsys.stdin.read()\nr.close()\n",
+        ],
+        stdin=subprocess.PIPE,
+        stdout=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        assert holder.stdout is not None and holder.stdout.readline().strip() == "locked"
+        with pytest.raises(RecordingBusyError, match="another process is writing it"):
+            McapRecorder(path)
+    finally:
+        holder.communicate("", timeout=20)
+    assert inspect_recording(path).has_summary
+
+
+def test_create_new_refuses_an_existing_file(tmp_path: Path) -> None:
+    path = tmp_path / "run.mcap"
+    path.write_bytes(b"keep me")
+    with pytest.raises(RecordingBusyError, match="exists"):
+        McapRecorder(path, create_new=True)
+    assert path.read_bytes() == b"keep me"
+
+
+# --- disk full -------------------------------------------------------------------------------
+
+
+class _DiskThatFills:
+    """A file on a disk with ``capacity`` bytes: the write that does not fit writes what
+    fits and raises ENOSPC, as a full file system does."""
+
+    def __init__(self, path: Path, capacity: int) -> None:
+        self._file = open(path, "wb")  # noqa: SIM115 - closed in close()
+        self._capacity = capacity
+        self._written = 0
+
+    def write(self, data: bytes) -> int:
+        room = self._capacity - self._written
+        if len(data) > room:
+            self._file.write(bytes(data[: max(0, room)]))
+            self._written = self._capacity
+            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+        self._file.write(data)
+        self._written += len(data)
+        return len(data)
+
+    def tell(self) -> int:
+        return self._written
+
+    def flush(self) -> None:
+        self._file.flush()
+
+    def fileno(self) -> int:
+        return self._file.fileno()
+
+    def close(self) -> None:
+        self._file.close()
+
+
+def test_a_full_disk_ends_the_recording_with_one_line_and_the_file_reads_up_to_there(
+    tmp_path: Path,
+) -> None:
+    path = tmp_path / "full.mcap"
+    recorder = McapRecorder(
+        path, stream=_DiskThatFills(path, 20_000), chunk_size=1_024, flush_interval_s=None
+    )
+    recorder.add_topic("antnav/r1/odom", "antnav.Odometry", ODOM_SCHEMA)
+    written = 0
+    with pytest.raises(RecordingWriteError) as failed:
+        for seq in range(100_000):
+            recorder.write("antnav/r1/odom", _odom_payload(seq), 10**9 + seq * 10**7, 0)
+            written += 1
+            if seq % 20 == 19:
+                recorder.flush()
+    error = failed.value
+    message = str(error)
+    assert "\n" not in message and str(path) in message
+    assert "No space left on device (ENOSPC)" in message
+    assert f"kept at least {error.kept_messages} messages" in message
+    assert 0 < error.kept_messages <= written
+    assert recorder.failure is error
+    with pytest.raises(RecordingWriteError):  # nothing more is written
+        recorder.write("antnav/r1/odom", b"{}", 1, 1)
+    with pytest.raises(RecordingWriteError):
+        recorder.close()
+    assert recorder.closed
+
+    summary = inspect_recording(path)
+    assert not summary.has_summary and not summary.damaged
+    # the failing write's own chunk may have reached the disk whole (its index did not)
+    assert error.kept_messages <= summary.message_count <= written + 1
+    odom = [r.payload for r in iter_recorded(path)]
+    assert odom == [_odom_payload(seq) for seq in range(len(odom))]
+
+
+# --- damaged and truncated files -------------------------------------------------------------
+
+
+def _chunk_offsets(path: Path) -> list[tuple[int, int]]:
+    """(offset, length) of each chunk, from the file's own chunk index."""
+    with open(path, "rb") as fh:
+        summary = make_reader(fh).get_summary()
+    assert summary is not None
+    return sorted((c.chunk_start_offset, c.chunk_length) for c in summary.chunk_indexes)
+
+
+def _damage_chunk(path: Path, out: Path, which: int) -> tuple[int, int]:
+    """``out``: ``path`` with bytes inside the compressed data of chunk ``which`` garbled."""
+    offset, length = _chunk_offsets(path)[which]
+    data = bytearray(path.read_bytes())
+    middle = offset + length // 2
+    for k in range(8):
+        data[middle + k] ^= 0xA5
+    out.write_bytes(bytes(data))
+    return offset, length
+
+
+def test_a_damaged_chunk_is_skipped_counted_and_the_rest_read_in_order(tmp_path: Path) -> None:
+    path = tmp_path / "run.mcap"
+    _write_sample(path, count=2_000, chunk_size=4_096, flush_interval_s=None)
+    chunks = _chunk_offsets(path)
+    bad = tmp_path / "bad.mcap"
+    offset, _ = _damage_chunk(path, bad, len(chunks) // 2)
+
+    summary = inspect_recording(bad)
+    assert summary.has_summary and summary.damaged and not summary.truncated
+    damage = summary.damage
+    assert damage.skipped_chunks == 1 and not damage.unknown_loss
+    assert f"chunk at byte {offset}" in damage.problems[0]
+    assert summary.message_count == 2_001 - damage.skipped_messages
+    assert 0 < damage.skipped_messages < 200
+    line = summary.problem()
+    assert line is not None and "\n" not in line and str(bad) in line
+    assert f"recovered {summary.message_count} messages" in line
+
+    found = RecordingDamage()
+    records = list(iter_recorded(bad, damage=found))
+    assert len(records) == summary.message_count
+    assert found.skipped_chunks == 1 and found.skipped_messages == damage.skipped_messages
+    odom = [json.loads(r.payload)["seq"] for r in records if r.key == "antnav/r1/odom"]
+    assert odom == sorted(odom) and len(set(odom)) == len(odom)
+    lost = set(range(2_000)) - set(odom)
+    assert len(lost) == damage.skipped_messages and max(lost) - min(lost) < len(lost)
+
+
+def test_a_damaged_chunk_in_an_unfinished_file_is_skipped_and_the_scan_goes_on(
+    tmp_path: Path,
+) -> None:
+    path = tmp_path / "run.mcap"
+    _write_sample(path, count=2_000, chunk_size=4_096, flush_interval_s=None)
+    bad = tmp_path / "bad.mcap"
+    _damage_chunk(path, bad, 3)
+    cut = tmp_path / "bad-cut.mcap"
+    cut.write_bytes(bad.read_bytes()[: bad.stat().st_size * 3 // 4])
+    summary = inspect_recording(cut)
+    assert not summary.has_summary and summary.damaged and summary.truncated
+    assert summary.damage.skipped_chunks == 1
+    assert summary.recovered_messages == summary.message_count == len(list(iter_recorded(cut)))
+    odom = [json.loads(r.payload)["seq"] for r in iter_recorded(cut) if r.key == "antnav/r1/odom"]
+    assert odom[-1] > 1_000  # well past the damaged chunk
+
+
+@pytest.mark.parametrize("fraction", [0.05, 0.25, 0.5, 0.75, 0.95, 0.999])
+def test_a_truncated_file_is_a_torn_tail_not_damage(tmp_path: Path, fraction: float) -> None:
+    path = tmp_path / "run.mcap"
+    _write_sample(path, count=2_000, chunk_size=4_096, flush_interval_s=None)
+    data = path.read_bytes()
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(data[: int(len(data) * fraction)])
+    summary = inspect_recording(cut)
+    assert not summary.damaged, summary.damage
+    line = summary.problem()
+    if summary.truncated:
+        assert line is not None and "ends inside a record" in line and str(cut) in line
+    records = list(iter_recorded(cut))
+    assert len(records) == summary.message_count
+    odom = [r.payload for r in records if r.key == "antnav/r1/odom"]
+    assert odom == [_odom_payload(seq) for seq in range(len(odom))]
+
+
+def _interleave(first: bytes, second: bytes, block: int) -> bytes:
+    """Two writers of one file, each overwriting the other's blocks: what two recorders
+    that both opened the same path (without a lock) left."""
+    mixed = bytearray(max(len(first), len(second)))
+    for start in range(0, len(mixed), block):
+        source = first if (start // block) % 2 == 0 else second
+        piece = source[start : start + block]
+        mixed[start : start + len(piece)] = piece
+    return bytes(mixed)
+
+
+def test_two_writers_interleaved_in_one_file_recover_their_whole_chunks(tmp_path: Path) -> None:
+    first, second = tmp_path / "a.mcap", tmp_path / "b.mcap"
+    _write_sample(first, count=2_000, chunk_size=2_048, flush_interval_s=None)
+    with McapRecorder(second, chunk_size=2_048, flush_interval_s=None) as recorder:
+        recorder.add_topic("antnav/r2/odom", "antnav.Odometry", ODOM_SCHEMA)
+        for seq in range(2_000):
+            recorder.write("antnav/r2/odom", _odom_payload(10_000 + seq), 5_000 + seq, 5_000)
+    mixed = tmp_path / "mixed.mcap"
+    mixed.write_bytes(_interleave(first.read_bytes(), second.read_bytes(), 9_000))
+    summary = inspect_recording(mixed)
+    assert summary.damaged
+    assert 0 < summary.message_count < 2 * 2_001  # the chunks the summary indexes, if whole
+    line = summary.problem()
+    assert line is not None and "\n" not in line and "damaged MCAP file" in line
+    assert len(list(iter_recorded(mixed))) == summary.message_count
+    # Without a summary (both writers were killed), the scan finds both writers' chunks.
+    cut = tmp_path / "mixed-cut.mcap"
+    cut.write_bytes(mixed.read_bytes()[: mixed.stat().st_size * 4 // 5])
+    summary = inspect_recording(cut)
+    assert summary.damaged and not summary.has_summary
+    records = list(iter_recorded(cut))
+    assert len(records) == summary.message_count
+    seqs = [json.loads(r.payload)["seq"] for r in records if b"seq" in r.payload]
+    assert any(seq < 10_000 for seq in seqs) and any(seq >= 10_000 for seq in seqs)
+
+
+def test_a_damaged_header_and_garbage_after_the_magic_are_damage_not_errors(
+    tmp_path: Path,
+) -> None:
+    path = tmp_path / "run.mcap"
+    _write_sample(path, count=500, chunk_size=2_048, flush_interval_s=None)
+    data = bytearray(path.read_bytes())
+    data[8:40] = bytes(32)  # the header record zeroed
+    bad = tmp_path / "bad.mcap"
+    bad.write_bytes(bytes(data))
+    summary = inspect_recording(bad)
+    assert summary.message_count == 501 and not summary.damaged  # the summary is intact
+    garbage = tmp_path / "garbage.mcap"
+    garbage.write_bytes(MCAP_MAGIC + random.Random(7).randbytes(5_000))
+    summary = inspect_recording(garbage)
+    assert summary.message_count == 0 and summary.damaged
+    assert list(iter_recorded(garbage)) == []
+
+
+def test_recorder_counts_are_read_from_the_metadata(tmp_path: Path) -> None:
+    path = tmp_path / "run.mcap"
+    with McapRecorder(path) as recorder:
+        recorder.add_topic("antnav/a", "antnav.A", {"type": "object"})
+        recorder.add_metadata(
+            RECORDER_METADATA,
+            {"received:antnav/a": "7", "dropped:antnav/a": "1", "missed:antnav/a": "2", "x": "y"},
+        )
+    counts = recorder_counts(inspect_recording(path))
+    assert counts == {"antnav/a": {"received": 7, "dropped": 1, "missed": 2}}
+
+
+def test_a_payload_that_compresses_a_thousandfold_is_no_damage(tmp_path: Path) -> None:
+    path = tmp_path / "run.mcap"
+    huge = b'{"path": [' + b"[0,0]," * 1_000_000 + b"[0,1]]}"
+    with McapRecorder(path) as recorder:
+        recorder.add_topic("antnav/r1/global_path", "antnav.GlobalPath", {"type": "object"})
+        recorder.write("antnav/r1/global_path", huge, 1, 1)
+    summary = inspect_recording(path)
+    assert not summary.damaged and summary.message_count == 1
+    assert [r.payload for r in iter_recorded(path)] == [huge]

@@ -16,7 +16,6 @@ import pytest
 
 from tests.faults.harness import FaultRun
 
-
 SCENARIO = "paper-20x20-dynamic"
 SERVICES = ("map_server", "global_planner", "local_planner", "simulator", "recorder")
 

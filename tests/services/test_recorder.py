@@ -3,14 +3,17 @@
 from __future__ import annotations
 
 import json
+import os
 import signal
 import subprocess
 import sys
 import threading
+from collections.abc import Callable
 from pathlib import Path
 
 import jsonschema
 import numpy as np
+import zenoh
 from mcap.reader import make_reader
 
 from common.bus import (
@@ -32,7 +35,7 @@ from common.messages import (
     encode,
     map_to_msg,
 )
-from common.recording import inspect_recording, iter_recorded
+from common.recording import inspect_recording, iter_recorded, recorder_counts
 from common.topics import Topics
 
 REPO = Path(__file__).resolve().parents[2]
@@ -146,6 +149,8 @@ def test_recorder_writes_exactly_what_was_published_and_finishes_on_sigterm(
     assert recorder.returncode == 0, stderr
     for key in sent:
         assert counters[f"recorded:{key}"] == N
+        assert counters[f"received:{key}"] == N  # idle: nothing dropped, nothing missed
+        assert f"dropped:{key}" not in counters and f"missed:{key}" not in counters
     assert counters[f"skipped:{topics.namespace}/experiment/raw"] == 1
 
     summary = inspect_recording(output)
@@ -162,6 +167,10 @@ def test_recorder_writes_exactly_what_was_published_and_finishes_on_sigterm(
     for channel in summary.channels:
         assert (channel.message_encoding, channel.schema_encoding) == ("json", "jsonschema")
     assert summary.metadata["antnav"]["namespace"] == topics.namespace
+    gaps = recorder_counts(summary)
+    assert gaps is not None
+    for key in sent:
+        assert gaps[key] == {"received": N, "recorded": N}
 
     # Byte-exact payloads in publish order; publish time = the message's stamp.
     odom = list(iter_recorded(output, topics=[topics.odom]))
@@ -209,3 +218,169 @@ def test_recorder_rejects_a_bad_namespace_in_one_line(tmp_path: Path) -> None:
     assert result.returncode == 2
     assert result.stderr.strip().count("\n") == 0 and "namespace" in result.stderr
     assert not (tmp_path / "x.mcap").exists()
+
+
+# --- one file, one recorder; a clean stop loses nothing; gaps; priority ----------------------
+
+
+class _Statuses:
+    """The recorder's ServiceStatus messages as they arrive."""
+
+    def __init__(self, session: zenoh.Session, topics: Topics) -> None:
+        self.changed = threading.Condition()
+        self.seen: list[ServiceStatus] = []
+        self._subscriber = TypedSubscriber(
+            session, topics.status("recorder"), ServiceStatus, self._add
+        )
+
+    def _add(self, msg: ServiceStatus) -> None:
+        with self.changed:
+            self.seen.append(msg)
+            self.changed.notify_all()
+
+    def wait_for(self, predicate: Callable[[ServiceStatus], bool], timeout_s: float) -> bool:
+        with self.changed:
+            return self.changed.wait_for(
+                lambda: bool(self.seen) and predicate(self.seen[-1]), timeout=timeout_s
+            )
+
+    @property
+    def last(self) -> ServiceStatus:
+        with self.changed:
+            return self.seen[-1]
+
+    def close(self) -> None:
+        self._subscriber.undeclare()
+
+
+def _start_recorder(output: Path, cli_args: list[str], *extra: str) -> subprocess.Popen[str]:
+    return subprocess.Popen(
+        [sys.executable, "-m", "services.recorder", "--output", str(output), *extra, *cli_args],
+        cwd=REPO,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+
+
+def _stop(process: subprocess.Popen[str]) -> str:
+    """SIGTERM, wait; the process's stderr."""
+    try:
+        process.send_signal(signal.SIGTERM)
+        _, stderr = process.communicate(timeout=60.0)
+    finally:
+        if process.poll() is None:
+            process.kill()
+            process.wait()
+    return stderr
+
+
+def test_a_second_recorder_of_the_same_file_exits_2_and_leaves_it_alone(tmp_path: Path) -> None:
+    output = tmp_path / "run.mcap"
+    with open_local_hub(namespace=unique_namespace("recorder-lock")) as hub:
+        first = _start_recorder(output, hub.bus.cli_args())
+        try:
+            wait_for_services(hub.session, hub.bus.topics, ["recorder"], STARTUP_TIMEOUT_S)
+            size = output.stat().st_size
+            second = subprocess.run(
+                [
+                    sys.executable,
+                    "-m",
+                    "services.recorder",
+                    "--output",
+                    str(output),
+                    *hub.bus.cli_args(),
+                ],
+                cwd=REPO,
+                capture_output=True,
+                text=True,
+                timeout=60,
+            )
+            assert output.stat().st_size >= size  # not truncated by the second one
+        finally:
+            stderr = _stop(first)
+    assert second.returncode == 2, second.stderr
+    (line,) = second.stderr.strip().splitlines()
+    assert str(output) in line and "another process is writing it" in line
+    assert "Traceback" not in second.stderr
+    assert first.returncode == 0, stderr
+    assert inspect_recording(output).has_summary
+
+
+def test_on_sigterm_everything_that_arrived_is_written_before_the_last_status(
+    tmp_path: Path,
+) -> None:
+    output = tmp_path / "run.mcap"
+    count = 1_500
+    with open_local_hub(namespace=unique_namespace("recorder-drain")) as hub:
+        topics: Topics = hub.bus.topics
+        statuses = _Statuses(hub.session, topics)
+        recorder = _start_recorder(output, hub.bus.cli_args())
+        try:
+            wait_for_services(hub.session, topics, ["recorder"], STARTUP_TIMEOUT_S)
+            # Local plans are drawn (decoded, converted, written twice): the writer lags
+            # behind the burst, and SIGTERM comes at once, with samples still queued.
+            with Publisher(hub.session, topics.local_plan, LocalPlan) as publisher:
+                for i in range(count):
+                    publisher.publish(_local_plan(i))
+        finally:
+            stderr = _stop(recorder)
+        assert statuses.wait_for(lambda s: s.state == "stopping", 10.0), statuses.seen[-3:]
+        final = statuses.last.counters
+        statuses.close()
+    assert recorder.returncode == 0, stderr
+    assert "Traceback" not in stderr
+    key = topics.local_plan
+    received = final[f"received:{key}"]
+    print(f"{received} of {count} arrived before the stop; queue peak {final['queue_peak']}")
+    assert received > 0
+    assert final[f"recorded:{key}"] == received  # every sample that arrived is in the file
+    assert final.get(f"dropped:{key}", 0) == 0
+    summary = inspect_recording(output)
+    assert summary.counts()[key] == received
+    assert summary.counts()["/viz/local_plan"] == received
+    assert recorder_counts(summary)[key]["received"] == received  # type: ignore[index]
+
+
+def test_gaps_in_a_publishers_sequence_numbers_are_counted_as_missed(tmp_path: Path) -> None:
+    output = tmp_path / "run.mcap"
+    numbers = [0, 1, 2, 5, 6, 10, 0, 1]  # 3, 4 and 7..9 lost; then the publisher restarts
+    with open_local_hub(namespace=unique_namespace("recorder-gaps")) as hub:
+        topics: Topics = hub.bus.topics
+        statuses = _Statuses(hub.session, topics)
+        recorder = _start_recorder(output, hub.bus.cli_args())
+        try:
+            wait_for_services(hub.session, topics, ["recorder"], STARTUP_TIMEOUT_S)
+            publisher = hub.session.declare_publisher(
+                topics.odom, encoding=zenoh.Encoding.APPLICATION_JSON.with_schema("antnav.Odometry")
+            )
+            for i, sn in enumerate(numbers):
+                publisher.put(encode(_odom(i)), source_info=zenoh.SourceInfo(publisher.id, sn))
+            hub.session.put(topics.odom, encode(_odom(99)))  # no source info: not checked
+            publisher.undeclare()
+            arrived = statuses.wait_for(
+                lambda s: s.counters.get(f"received:{topics.odom}", 0) >= len(numbers) + 1, 20.0
+            )
+        finally:
+            stderr = _stop(recorder)
+        statuses.close()
+    assert arrived, statuses.seen[-1:]
+    assert recorder.returncode == 0, stderr
+    summary = inspect_recording(output)
+    assert recorder_counts(summary)[topics.odom] == {  # type: ignore[index]
+        "received": len(numbers) + 1,
+        "missed": 2 + 3,
+        "recorded": len(numbers) + 1,
+    }
+
+
+def test_the_recorder_lowers_its_own_cpu_priority(tmp_path: Path) -> None:
+    own = os.getpriority(os.PRIO_PROCESS, 0)
+    with open_local_hub(namespace=unique_namespace("recorder-nice")) as hub:
+        recorder = _start_recorder(tmp_path / "run.mcap", hub.bus.cli_args())
+        try:
+            wait_for_services(hub.session, hub.bus.topics, ["recorder"], STARTUP_TIMEOUT_S)
+            niceness = os.getpriority(os.PRIO_PROCESS, recorder.pid)
+        finally:
+            _stop(recorder)
+    assert niceness == min(19, own + 10)
