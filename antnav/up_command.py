@@ -188,7 +188,7 @@ def service_arguments(args: argparse.Namespace, scenario: Path, record: Path | N
 
 
 def run(args: argparse.Namespace) -> int:
-    from common.bus import TypedSubscriber, open_local_hub
+    from common.bus import TokenHolders, TypedSubscriber, open_local_hub
     from common.messages import MissionOutcome, NavigationStatus
     from sim.scenario import ScenarioError, load_scenario
 
@@ -223,10 +223,20 @@ def run(args: argparse.Namespace) -> int:
                 own_args[name] = [*own_args[name], "--config", str(profile.client_config(name))]
         deployment = Deployment.build(hub.bus.cli_args(), own_args, log_dir)
         names = [n for n in SERVICE_ORDER if n in deployment.services]
+        # The outcome only from the simulator, the status line only from the local planner:
+        # a stranger's MissionOutcome must not end the run (common.bus.TokenHolders).
+        simulators = TokenHolders(hub.session, topics, "simulator")
+        planners = TokenHolders(hub.session, topics, "local_planner")
         status_sub = TypedSubscriber(
-            hub.session, topics.nav_status, NavigationStatus, lambda m: latest.update(last=m)
+            hub.session,
+            topics.nav_status,
+            NavigationStatus,
+            lambda m: latest.update(last=m),
+            senders=planners,
         )
-        outcome_sub = TypedSubscriber(hub.session, topics.outcome, MissionOutcome, outcomes.put)
+        outcome_sub = TypedSubscriber(
+            hub.session, topics.outcome, MissionOutcome, outcomes.put, senders=simulators
+        )
         try:
             deployment.start_all()
             _wait_ready(hub.session, topics, names, deployment, recording, args.quiet)
@@ -240,7 +250,8 @@ def run(args: argparse.Namespace) -> int:
             ]
         finally:
             exit_codes = _stop(deployment)
-            del status_sub, outcome_sub
+            for watcher in (status_sub, outcome_sub, simulators, planners):
+                watcher.undeclare()
         recorder = deployment.services.get("recorder")
         if recorder is not None and exit_codes.get("recorder") not in (0, None):
             recording.note_failure(recorder, args.quiet)

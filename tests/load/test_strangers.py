@@ -18,6 +18,10 @@ for tick, and a second mission in the same deployment starts and ends normally.
 
 from __future__ import annotations
 
+import json
+import subprocess
+import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -25,10 +29,11 @@ import pytest
 
 from antnav.navigate_command import load
 from antnav.navigation import navigate
-from common.bus import open_session
+from common.bus import LocalBus, free_tcp_port, open_session, unique_namespace
 from common.grid import OccupancyGrid
 from common.messages import (
     MapMsg,
+    MissionOutcome,
     NavigationStatus,
     Odometry,
     Time,
@@ -107,3 +112,38 @@ def test_no_message_from_a_stranger_ends_steers_or_freezes_a_mission(
     assert counters["local_planner"].get(f"foreign:{topics.map}", 0) >= 1, counters
     assert counters["simulator"].get(f"foreign:{topics.cmd_vel}", 0) >= 2, counters
     assert counters["simulator"].get(f"foreign:{topics.nav_status}", 0) >= 1, counters
+
+
+def test_antnav_up_waits_for_the_simulators_outcome_not_a_strangers(tmp_path: Path) -> None:
+    """A MissionOutcome from another session used to end ``antnav up`` with its values."""
+    port, namespace = free_tcp_port(), unique_namespace("antnav-stranger")
+    bus = LocalBus(port, namespace)
+    command = [
+        sys.executable, "-m", "antnav.cli", "up", "--scenario", SCENARIO, "--missions", "3",
+        "--port", str(port), "--namespace", namespace, "--no-record", "--json", "--quiet",
+        "--log-dir", str(tmp_path / "logs"),
+    ]  # fmt: skip
+    up = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        time.sleep(0.5)
+        with open_session(bus.client_options()) as stranger:
+            odometry = stranger.declare_subscriber(bus.topics.odom)
+            assert odometry.recv() is not None  # the first mission runs
+            fake = MissionOutcome(
+                stamp=Time.from_seconds(1.0), reached=True, collisions=0, min_clearance_m=9.0,
+                trajectory_length_m=1.0, time_to_goal_s=1.0, steps=10, replans=0,
+                compute_ms_per_step=0.0, samples_per_step=0.0, reason="goal reached",
+                scenario=SCENARIO, planner="improved", seed=0,
+            )  # fmt: skip
+            for _ in range(3):
+                stranger.put(bus.topics.outcome, encode(fake))
+            odometry.undeclare()
+        out, err = up.communicate(timeout=600)
+    finally:
+        if up.poll() is None:
+            up.kill()
+            up.communicate()
+    assert up.returncode == 0, err[-3000:]
+    result = json.loads(out)
+    expected = navigate(load(SCENARIO), "improved")
+    assert [m["steps"] for m in result["missions"]] == [expected.steps] * 3, result
