@@ -53,6 +53,8 @@ def wait_all_outcomes(run: FaultRun) -> list[MissionOutcome]:
     expected = LOCKSTEP_MISSIONS if run.mode == "lockstep" else 1
     run.wait_until(lambda: len(run.outcomes.items) >= expected, 300.0, f"{expected} outcomes")
     return run.outcomes.messages()
+
+
 REPO = Path(__file__).resolve().parents[2]
 
 
