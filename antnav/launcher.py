@@ -38,6 +38,10 @@ SERVICE_ORDER: tuple[str, ...] = (
 
 STOP_TIMEOUT_S = 5.0
 """SIGTERM, then SIGKILL after this long."""
+STOP_TIMEOUTS_S: dict[str, float] = {"recorder": 60.0}
+"""Longer for the recorder: on SIGTERM it writes out what it has queued and finishes the
+file (fractions of a second when idle; a busy machine may need many seconds, and a
+SIGKILL then would cost the file's summary)."""
 
 RESTART_ARGS: dict[str, tuple[str, ...]] = {"recorder": ("--no-overwrite",)}
 """Arguments a service gets on a restart, after its own (and the bus's)."""
@@ -170,7 +174,10 @@ class Deployment:
         if "recorder" in names:
             names.remove("recorder")
             names.append("recorder")
-        return {name: self.services[name].stop() for name in names}
+        return {
+            name: self.services[name].stop(STOP_TIMEOUTS_S.get(name, STOP_TIMEOUT_S))
+            for name in names
+        }
 
     def wait_exit(self, name: str, timeout_s: float) -> int | None:
         service = self.services[name]

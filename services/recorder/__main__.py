@@ -14,9 +14,10 @@ them, and what the recorder could not keep is counted instead of waited for:
 ``viz:<topic>``, ``skipped:<key>`` ... in its status, and at close in the
 file's ``antnav.recorder`` metadata record (``antnav inspect`` shows them).
 On a clean stop the subscriber goes first, then the queue is drained, then
-the file is finished: nothing that arrived is lost.  At start the recorder
-lowers its own CPU priority (``--nice``, default 10): on a busy machine the
-telemetry yields to the control processes, never the other way round.
+the file is finished: nothing that arrived is lost.  ``--nice N`` lowers its
+CPU priority at start (default 0: with drop QoS it cannot hold back control
+anyway, and a recorder starved at nice 10 beside a CPU hog needed longer than
+the launcher's stop timeout to finish its file).
 
 The output file is locked for the recorder's life (``flock``): a second
 recorder of the same file exits 2 without touching it.  Killed instead
@@ -85,7 +86,7 @@ from services.recorder.core import (
 SERVICE = "recorder"
 STATUS_PERIOD_S = 0.5
 MAP_QUERY_TIMEOUT_S = 2.0
-DEFAULT_NICE = 10
+DEFAULT_NICE = 0
 """How much the recorder lowers its CPU priority at start (``os.nice``)."""
 DELIVERY_TIMEOUT_S = 2.0
 """At stop, how long to wait for Zenoh's callback thread to hand over what it still held."""

@@ -374,10 +374,10 @@ def test_gaps_in_a_publishers_sequence_numbers_are_counted_as_missed(tmp_path: P
     }
 
 
-def test_the_recorder_lowers_its_own_cpu_priority(tmp_path: Path) -> None:
+def test_the_recorder_lowers_its_own_cpu_priority_when_asked(tmp_path: Path) -> None:
     own = os.getpriority(os.PRIO_PROCESS, 0)
     with open_local_hub(namespace=unique_namespace("recorder-nice")) as hub:
-        recorder = _start_recorder(tmp_path / "run.mcap", hub.bus.cli_args())
+        recorder = _start_recorder(tmp_path / "run.mcap", [*hub.bus.cli_args(), "--nice", "10"])
         try:
             wait_for_services(hub.session, hub.bus.topics, ["recorder"], STARTUP_TIMEOUT_S)
             niceness = os.getpriority(os.PRIO_PROCESS, recorder.pid)
