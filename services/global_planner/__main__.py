@@ -11,7 +11,10 @@ bad_cell, bad_parameter, too_large, no_path).  Each plan is also published as
 a :class:`~common.messages.GlobalPath` on ``{ns}/{robot}/global_path`` (robot:
 ``--robot``).  ``ServiceStatus`` on ``{ns}/status/global_planner`` twice a
 second carries the bus counters plus ``requests``, ``plans``,
-``plan_errors:<code>``, ``map_revision`` and ``map_updates_applied``.
+``plan_errors:<code>``, ``fallbacks:astar`` (ACO requests answered with an A*
+path because the map makes the colony too costly: the reply's ``algorithm``
+says ``astar``; see :mod:`services.global_planner.server`), ``map_revision`` and
+``map_updates_applied``.
 
 Exit status: 0 after SIGINT/SIGTERM, 1 if the bus cannot be joined, 2 for bad
 arguments (one line on stderr).

@@ -5,10 +5,22 @@ validates the request, checks reachability first (so an unreachable goal is a
 typed :class:`NoPathError`, never 100 iterations of lost ants), runs the
 algorithm and derives the path metrics the paper reports (Tables 1–2) plus
 the pruned path of section 4.2.1.
+
+ACO's cost grows with the map: a colony is at most ``iterations × ants`` walks
+of up to one step per cell, so a 200×200 map already takes seconds and a
+2000×2000 one would take hours (and gigabytes of pheromone).  With
+``astar_fallback=True`` (what the planner service asks), a colony over
+:data:`ACO_WORK_BUDGET` or over ACO's memory limits is not run: the plan is
+A*'s, its ``algorithm`` is ``"astar"`` and :attr:`PlanResult.fallback` says why
+(e.g. ``aco budget exceeded on 4,000,000 cells (…): A* path``).  Without it
+(``antnav plan``, the experiments) only the memory limits refuse a colony.
+The rule depends on the request and the map alone, never on the clock, so a
+lockstep run plans the same way on any machine.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from dataclasses import dataclass, field
@@ -38,6 +50,11 @@ MAX_ANTS = 10_000
 """Largest ACO ``ants`` (the paper uses 50)."""
 MAX_ANT_WALKS = 1_000_000
 """Largest ``iterations × ants`` (200 × the paper's 100 × 50): about 6 s on the 20×20 map."""
+ACO_WORK_BUDGET = 100_000_000
+"""Largest ``iterations × ants × cells`` a colony runs with ``astar_fallback`` (the bound on
+its ant steps): about 1 s on an idle machine (the default 100 × 50 colony on a 141×141 open
+map; measured 1e-8 to 1.4e-8 s per unit), well inside the local planner's 10 s plan timeout
+on a busy one.  The paper's maps need 2e6 and 4.5e6."""
 
 
 class NoPathError(Exception):
@@ -50,8 +67,21 @@ class PlanTooLargeError(ValueError):
     ACO's memory limits.  Refused before any work, so no plan runs for hours."""
 
 
-def check_budget(grid: OccupancyGrid, algorithm: str, params: ACOParams | None) -> None:
-    """Raise :class:`PlanTooLargeError` for a plan beyond the limits above."""
+def check_budget(
+    grid: OccupancyGrid,
+    algorithm: str,
+    params: ACOParams | None,
+    *,
+    astar_fallback: bool = False,
+) -> str | None:
+    """Raise :class:`PlanTooLargeError` for a plan beyond the limits above.
+
+    The map's size and the colony's parameters (iterations, ants, walks) are
+    always limits.  What the map makes too costly for a colony (ACO's cells,
+    ants × cells of memory, and with ``astar_fallback`` :data:`ACO_WORK_BUDGET`)
+    is an error without ``astar_fallback``; with it, the reason to plan with A*
+    instead is returned.  None: plan as asked.
+    """
     cells = grid.rows * grid.cols
     if cells > MAX_PLAN_CELLS:
         raise PlanTooLargeError(
@@ -59,7 +89,7 @@ def check_budget(grid: OccupancyGrid, algorithm: str, params: ACOParams | None) 
             f"(limit {MAX_PLAN_CELLS} cells)"
         )
     if algorithm == "astar" or params is None:
-        return
+        return None
     for name, value, limit in (
         ("iterations", params.iterations, MAX_ITERATIONS),
         ("ants", params.ants, MAX_ANTS),
@@ -71,15 +101,38 @@ def check_budget(grid: OccupancyGrid, algorithm: str, params: ACOParams | None) 
             f"iterations × ants = {params.iterations} × {params.ants} exceeds the limit of "
             f"{MAX_ANT_WALKS}"
         )
+    problem = _colony_problem(grid, params, with_work_budget=astar_fallback)
+    if problem is None:
+        return None
+    if not astar_fallback:
+        raise PlanTooLargeError(problem)
+    return f"aco budget exceeded on {cells:,} cells ({problem}): A* path"
+
+
+def aco_work(grid: OccupancyGrid, params: ACOParams) -> int:
+    """``iterations × ants × cells``: the bound on a colony's ant steps (its cost)."""
+    return params.iterations * params.ants * grid.rows * grid.cols
+
+
+def _colony_problem(
+    grid: OccupancyGrid, params: ACOParams, *, with_work_budget: bool
+) -> str | None:
+    """Why this map is too much for this colony (None: it is not)."""
+    cells = grid.rows * grid.cols
     if cells > MAX_ACO_CELLS:
-        raise PlanTooLargeError(
-            f"a {grid.rows}×{grid.cols} map exceeds ACO's {MAX_ACO_CELLS} cells"
-        )
+        return f"a {grid.rows}×{grid.cols} map exceeds ACO's {MAX_ACO_CELLS} cells"
     if params.ants * cells > MAX_ACO_PATH_ENTRIES:
-        raise PlanTooLargeError(
+        return (
             f"{params.ants} ants on {grid.rows}×{grid.cols} cells need too much memory "
             f"(ants × cells limit {MAX_ACO_PATH_ENTRIES})"
         )
+    work = aco_work(grid, params)
+    if with_work_budget and work > ACO_WORK_BUDGET:
+        return (
+            f"{params.iterations} iterations × {params.ants} ants × {cells:,} cells = "
+            f"{work:,} > {ACO_WORK_BUDGET:,}"
+        )
+    return None
 
 
 @dataclass(frozen=True)
@@ -96,6 +149,8 @@ class PlanResult:
     history: list[float] = field(default_factory=list)
     arrived_per_iteration: list[int] = field(default_factory=list)
     runtime_s: float = 0.0
+    fallback: str | None = None
+    """Why an ACO request was planned with A* instead (``algorithm`` is then ``"astar"``)."""
 
     def to_json_dict(self) -> dict[str, object]:
         return {
@@ -131,21 +186,27 @@ def plan(
     seed: int = 0,
     allow_corner_cutting: bool = False,
     aco_params: ACOParams | None = None,
+    *,
+    astar_fallback: bool = False,
 ) -> PlanResult:
     """Plan from ``start`` to ``goal``.
 
     Raises :class:`GridError` for a start/goal off the map or blocked,
     :class:`PlanTooLargeError` for a plan beyond the limits (:func:`check_budget`),
     :class:`ValueError` for bad parameters, :class:`NoPathError` when the goal
-    is unreachable.  ``runtime_s`` is planning time only (no JIT compile:
-    call :func:`warm_up` once per process first).
+    is unreachable.  With ``astar_fallback`` a colony the map makes too costly is
+    replaced by A* (``fallback`` says why; see the module docstring).
+    ``runtime_s`` is planning time only (no JIT compile: call :func:`warm_up`
+    once per process first).
     """
     if algorithm not in ALGORITHMS:
         raise ValueError(f"unknown algorithm {algorithm!r}; choose one of {', '.join(ALGORITHMS)}")
     if algorithm != "astar":
         aco_params = aco_params or params_for(algorithm)
         aco_params.validate()
-    check_budget(grid, algorithm, aco_params)
+    fallback = check_budget(grid, algorithm, aco_params, astar_fallback=astar_fallback)
+    if fallback is not None:
+        algorithm = "astar"
     start, goal = _as_cell(start, "start"), _as_cell(goal, "goal")
     grid.require_free(start, "start")
     grid.require_free(goal, "goal")
@@ -157,7 +218,8 @@ def plan(
     if algorithm == "astar" or start == goal:
         # start == goal: the one-cell path is the answer; no ant has a length to divide by.
         convergence = None if algorithm == "astar" else 1
-        return _result(grid, algorithm, seed_path, convergence, [], [], astar_s)
+        result = _result(grid, algorithm, seed_path, convergence, [], [], astar_s)
+        return result if fallback is None else dataclasses.replace(result, fallback=fallback)
     assert aco_params is not None
     params = aco_params
     if params.allow_corner_cutting != allow_corner_cutting:
@@ -225,6 +287,7 @@ def warm_up() -> None:
 
 
 __all__ = [
+    "ACO_WORK_BUDGET",
     "ALGORITHMS",
     "MAX_ANTS",
     "MAX_ANT_WALKS",
@@ -234,6 +297,7 @@ __all__ = [
     "NoPathError",
     "PlanResult",
     "PlanTooLargeError",
+    "aco_work",
     "check_budget",
     "params_for",
     "plan",

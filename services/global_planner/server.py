@@ -9,6 +9,16 @@
   directly), :meth:`PlannerServer.handle_query` is the Zenoh queryable
   callback (reply / reply_err, then the :class:`~common.messages.GlobalPath`).
 
+Large maps: an ACO request whose colony the map makes too costly
+(``iterations × ants × cells`` over
+:data:`~services.global_planner.planner.ACO_WORK_BUDGET`, or over ACO's
+memory limits; a 2000×2000 map always is) is answered with an A* path
+instead of ``too_large``: the reply's ``algorithm`` is ``"astar"`` (and its
+``convergence_iteration`` null), the status counts ``fallbacks:astar``, and the
+log names the reason (``aco budget exceeded on 4,000,000 cells (…): A* path``).
+Only a map over the planner's cell limit or colony parameters over theirs
+(iterations, ants, iterations × ants) are still ``too_large``.
+
 Threading: Zenoh runs every callback on its own Python thread.  Plans are
 serialized by one lock; map messages never take it (they swap the map under
 a short lock of their own), and a plan works on the map it snapshotted when
@@ -204,7 +214,11 @@ class MapFollower:
         ]
 
     def request(self) -> None:
-        """Ask the map server for the whole map (answered asynchronously)."""
+        """Ask the map server for the whole map (answered asynchronously).
+
+        Waits (up to the query timeout) until the map server's token is known, so its
+        answer is not taken for a stranger's."""
+        self.servers.wait(MAP_QUERY_TIMEOUT_S)
         self.queries += 1
         self.session.get(self.topics.map, self._on_reply, timeout=MAP_QUERY_TIMEOUT_S)
 
@@ -263,9 +277,12 @@ def _request_id_of(payload: bytes) -> str:
     return value if len(value) <= 128 else ""
 
 
-def check_limits(request: PlanRequest, grid: OccupancyGrid) -> None:
+def check_limits(request: PlanRequest, grid: OccupancyGrid) -> str | None:
     """Raise :class:`RequestError` for ``iterations`` / ``ants`` out of range (``bad_parameter``)
-    or beyond the planner's budget (``too_large``, :func:`~planner.check_budget`)."""
+    or beyond the planner's limits (``too_large``, :func:`~planner.check_budget`).
+
+    A colony that is only too costly for this map is not an error: the reason it will be
+    planned with A* instead is returned (None: planned as asked)."""
     for name, value in (("iterations", request.iterations), ("ants", request.ants)):
         if value is not None and value < 1:
             raise RequestError("bad_parameter", f"{name}={value} must be at least 1")
@@ -278,7 +295,7 @@ def check_limits(request: PlanRequest, grid: OccupancyGrid) -> None:
         }
         params = params_for(request.algorithm, **overrides)
     try:
-        check_budget(grid, request.algorithm, params)
+        return check_budget(grid, request.algorithm, params, astar_fallback=True)
     except PlanTooLargeError as err:
         raise RequestError("too_large", str(err)) from None
 
@@ -385,6 +402,7 @@ class PlannerServer:
                     seed=request.seed,
                     allow_corner_cutting=request.allow_corner_cutting,
                     aco_params=params,
+                    astar_fallback=True,
                 )
             except NoPathError as err:
                 raise RequestError("no_path", f"{err} (map revision {held.revision})") from None
@@ -399,6 +417,13 @@ class PlannerServer:
                 too_large = "too large" in text or "too much memory" in text
                 code: PlanErrorCode = "too_large" if too_large else "bad_parameter"
                 raise RequestError(code, str(err)) from None
+            if result.fallback is not None:
+                self._count("fallbacks:astar")
+                log.warning(
+                    "plan %s: %s asked on map revision %d: %s (%.2f s)",
+                    request.request_id, request.algorithm, held.revision, result.fallback,
+                    result.runtime_s,
+                )  # fmt: skip
             msg = plan_result_to_msg(request.request_id, result)
             encode(msg)  # validate here, so a bad result is an error reply, not a crash
             self.path_revision += 1
@@ -426,7 +451,8 @@ class PlannerServer:
             self.counters.add_rejected(self.topics.plan)
 
     def status_counters(self) -> dict[str, int]:
-        """Counters for the ServiceStatus (requests, plans, plan_errors:<code>, map_revision)."""
+        """Counters for the ServiceStatus (requests, plans, plan_errors:<code>,
+        fallbacks:astar, map_revision, map_updates_applied)."""
         with self._stats_lock:
             out = dict(sorted(self.stats.items()))
         revision = self.maps.revision

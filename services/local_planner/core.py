@@ -27,7 +27,8 @@ Mission phases (``phase``):
 ``planning``
     Waiting for the first plan.  A failed answer leaves the core here;
     :meth:`~LocalPlannerCore.retry_first_plan` gives a new request, and so
-    does a later odometry (from its pose; a tick 0 starts a new mission).
+    does a later odometry (from its pose; a tick 0 starts a new mission) —
+    until the mission ends (below).
 ``ready``
     The first plan is adopted; the status of the probe tick is ``ready`` with
     the start heading (Eq 4.4 for the improved DWA, None for the traditional
@@ -46,6 +47,21 @@ Mission phases (``phase``):
 ``done``
     ``reached`` or ``stuck`` was reported: odometry gets a zero command and the
     final status again, until a tick 0 starts a new mission.
+
+Every mission ends (issue 9).  A plan that fails with a *permanent* error
+(:data:`PERMANENT_PLAN_ERRORS`: ``bad_cell``, ``no_path``, ``too_large``,
+``bad_parameter``, ``bad_request`` — asking the same again cannot succeed unless
+the map changes meanwhile) is asked at most :data:`PERMANENT_ATTEMPTS` times in
+a mission between two adopted plans; then the mission ends ``stuck`` with a
+reason that names the error, e.g. ``first plan failed: bad_cell: start cell (8,
+1) is blocked (map revision 1) (3 attempts)``.  A replan's ``no_path`` still
+ends it at once, as ``navigate`` does.  A first odometry off the mission's map
+ends it at once (``first plan failed: the robot at (x, y) m is off the map
+…``).  A *transient* failure (no answer, ``no_map``) depends on wall time, so
+the service bounds it (:meth:`~LocalPlannerCore.end_mission`, see
+:mod:`services.local_planner.service`).  The ``stuck`` status of a mission that
+ended before its first plan answers the odometry it planned from (the
+simulator's probe), with no command: the simulator ends the mission on it.
 
 Plan request ids are ``{robot}:m{mission}:p{n}`` (the mission's number and the
 request's, counting every attempt), so a replay of a recording makes the same
@@ -92,6 +108,20 @@ PlanReply = PlanResultMsg | GlobalPath | PlanError | None
 
 NO_PATH_REASON = "no path to the goal on the map with the sensed cells"
 """The reason ``navigate`` reports when a replan finds no path."""
+
+PERMANENT_PLAN_ERRORS = frozenset(
+    {"bad_cell", "no_path", "too_large", "bad_parameter", "bad_request"}
+)
+"""PlanError codes that the same request, asked again, cannot escape (only a map change
+could): start or goal blocked or off the map, no route, beyond the planner's limits, a
+request it cannot use.  ``no_map`` and no answer at all are transient."""
+
+PERMANENT_ATTEMPTS = 3
+"""Permanent failures (of the first plan, or of replans since the last adopted plan) that
+end the mission: a map update already on its way still gets its chance."""
+
+FIRST_PLAN_FAILED = "first plan failed"
+REPLAN_FAILED = "replan failed"
 
 SENSED_TICKS_KEPT = 64
 """Sensor readings kept for odometry not yet arrived (older ones are dropped)."""
@@ -212,6 +242,8 @@ class LocalPlannerCore:
         self._status_override: tuple[str, str] | None = None
         self._plan_error = ""
         self._last_plan_error = ""
+        self._permanent_failures = 0
+        """Permanent plan failures since the mission began or last adopted a plan."""
 
     # --- inputs ------------------------------------------------------------------
 
@@ -242,6 +274,7 @@ class LocalPlannerCore:
         self._replan_wanted = False
         self._last_tick = None
         self._final = None
+        self._permanent_failures = 0
         if not keep_sensed:
             self._sensed.clear()
         self._clear_tick()
@@ -329,12 +362,18 @@ class LocalPlannerCore:
             self._plan_id = ""
             self._final = None
             self._last_tick = None
+            self._permanent_failures = 0
             self.phase = "planning"
         self._first_odom = msg  # plan from the newest pose
         self._odom = msg
         request = self.retry_first_plan()
-        if request is None:
-            self._status_override = ("replanning", "the robot is off the map")
+        if request is None:  # the simulator's robot is not on this map: nothing to plan
+            grid = self.navigator.static_grid if self.navigator is not None else self.grid
+            assert grid is not None
+            self.end_mission(
+                f"{FIRST_PLAN_FAILED}: the robot at ({msg.x:.2f}, {msg.y:.2f}) m is off the "
+                f"map ({grid.rows}×{grid.cols} cells, map revision {self.map_revision})"
+            )
         return OdometryDecision(None, request)
 
     def retry_first_plan(self) -> PlanRequest | None:
@@ -376,6 +415,25 @@ class LocalPlannerCore:
     def pending_is_replan(self) -> bool:
         """Whether :attr:`pending_request` is a replan (not a mission's first plan)."""
         return self._pending is not None and self._pending_kind == "replan"
+
+    @property
+    def last_plan_error(self) -> str:
+        """The latest failed plan's error (``code: message``, or no answer), "" if none."""
+        return self._last_plan_error
+
+    def end_mission(self, reason: str) -> None:
+        """End the mission now, ``stuck`` with ``reason`` (nothing pending any more).
+
+        What the service calls when a plan keeps failing for longer than it waits
+        (a transient failure: its patience is wall time, which the core does not see);
+        the core calls it itself for a permanent one.  No-op without a mission.
+        """
+        if self.phase in ("idle", "done"):
+            return
+        self._pending, self._pending_kind = None, None
+        self._replan_wanted = False
+        self._status_override = ("stuck", reason)
+        self.phase = "done"
 
     def defer_replan(self) -> None:
         """Do not ask the pending replan now: it stays wanted, and the next odometry
@@ -424,6 +482,7 @@ class LocalPlannerCore:
                     path, odom.tick * self.settings.control_period_s, self._pose(odom)
                 )
                 self._replan_wanted = False
+            self._permanent_failures = 0
             return True
         self.plan_failures += 1
         if isinstance(reply, PlanError):
@@ -431,9 +490,15 @@ class LocalPlannerCore:
         else:
             self._plan_error = "no answer from the global planner"
         self._last_plan_error = self._plan_error
+        permanent = isinstance(reply, PlanError) and reply.code in PERMANENT_PLAN_ERRORS
+        if permanent:
+            self._permanent_failures += 1
         if kind == "replan" and isinstance(reply, PlanError) and reply.code == "no_path":
             self._status_override = ("stuck", NO_PATH_REASON)  # navigate ends here too
             self.phase = "done"
+        elif permanent and self._permanent_failures >= PERMANENT_ATTEMPTS:
+            what = FIRST_PLAN_FAILED if kind == "first" else REPLAN_FAILED
+            self.end_mission(f"{what}: {self._plan_error} ({self._permanent_failures} attempts)")
         return False
 
     # --- outputs -------------------------------------------------------------------------
@@ -449,6 +514,8 @@ class LocalPlannerCore:
         if self._status_override is not None and self._status_override[0] == "stuck":
             status = self._status(odom, "stuck", self._status_override[1], replans, distance)
             self.phase, self._final = "done", status
+            if self._command is None:  # ended before its first plan: no tick to answer
+                return TickOutputs(status=status)
             return TickOutputs(self._command, self._local_plan(stamp, odom.tick), status)
         if self.phase in ("idle", "planning"):
             reason = (
@@ -539,7 +606,11 @@ class LocalPlannerCore:
 
 
 __all__ = [
+    "FIRST_PLAN_FAILED",
     "NO_PATH_REASON",
+    "PERMANENT_ATTEMPTS",
+    "PERMANENT_PLAN_ERRORS",
+    "REPLAN_FAILED",
     "LocalPlannerCore",
     "LocalPlannerSettings",
     "OdometryDecision",

@@ -17,10 +17,21 @@ stream — the one a recording holds:
   of a mission is asked again, with a back-off up to 1 s, until it is adopted
   (no tick is answered meanwhile).  A failed replan (the global planner is
   down, frozen or slow) is asked again after the same back-off while the robot
-  brakes.  The clock's mode (``{ns}/clock``) decides how a tick inside the
-  back-off is answered: in lockstep it waits out the back-off and asks (the
-  simulator waits too, so simulated time advances one tick per attempt instead
-  of racing to the time limit while the global planner is away); in realtime,
+  brakes.  Every mission ends, though (issue 9): a permanent error
+  (``bad_cell``, ``no_path``, ``too_large``, ``bad_parameter``, ``bad_request``)
+  is asked at most 3 times, at least 0.5 s apart, a replan's ``no_path`` not
+  again; a transient failure (no global planner answered, no answer in time,
+  ``no_map``) for at most 30 s for the first plan (``first_plan_patience_s``)
+  and 120 s for replans (``replan_patience_s``); then the mission ends with
+  ``NavigationStatus(status="stuck")`` whose reason names the error (``first
+  plan failed: bad_cell: start cell (8, 1) is blocked (map revision 1) (3
+  attempts)``, ``first plan failed: no global planner answered for 30 s (34
+  attempts)``), and the simulator turns it into the MissionOutcome — for a
+  first plan, the status of the probe tick, which it waits for.  The clock's
+  mode (``{ns}/clock``) decides how a tick inside a replan's back-off is
+  answered: in lockstep it waits out the back-off and asks (the simulator
+  waits too, so simulated time advances one tick per attempt instead of
+  racing to the time limit while the global planner is away); in realtime,
   or before any clock message, it is answered at once, braking, without asking
   (a late answer would make the braking late).  Then ``VelocityCommand``,
   ``LocalPlan`` and ``NavigationStatus`` are published, in this order;
@@ -30,8 +41,11 @@ stream — the one a recording holds:
   (nothing is commanded); the next odometry starts a new one, as does a tick 0.
 
 ``ServiceStatus`` on ``{ns}/status/local_planner`` twice a second carries the
-bus counters plus ``missions``, ``plan_requests``, ``plan_failures``,
-``replans_deferred`` (ticks answered without asking, during a back-off),
+bus counters plus ``missions``, ``missions_stuck`` (ended ``stuck`` here: no path,
+a plan that kept failing, no progress), ``plan_requests``, ``plan_failures``,
+``plans_other_algorithm`` (answered by another algorithm than asked: the global
+planner's A* fallback on a large map), ``replans_deferred`` (ticks answered
+without asking, during a back-off),
 ``odometry_skipped``, ``ticks_answered`` and ``errors`` (messages the core
 could not use: logged at most once a second per kind, never fatal).
 """
@@ -83,6 +97,9 @@ from common.messages import (
 from common.qos import QUERY_QOS
 from common.topics import Topics
 from services.local_planner.core import (
+    FIRST_PLAN_FAILED,
+    PERMANENT_PLAN_ERRORS,
+    REPLAN_FAILED,
     LocalPlannerCore,
     LocalPlannerSettings,
     PlanReply,
@@ -105,6 +122,17 @@ FIRST_BACKOFF_S = 0.05
 MAX_BACKOFF_S = 1.0
 """Back-off between attempts at a plan (a mission's first, or a replan): 0.05 s doubling
 up to 1 s, below the lockstep simulator's default 2 s deadline per tick."""
+PERMANENT_RETRY_S = 0.5
+"""After a permanent error (``core.PERMANENT_PLAN_ERRORS``) the next attempt waits at least
+this long: the map server polls its file every 0.5 s, so a map change on its way arrives
+before the mission gives up (``core.PERMANENT_ATTEMPTS`` attempts, about 1 s)."""
+FIRST_PLAN_PATIENCE_S = 30.0
+"""How long a mission's first plan is asked again while it fails transiently (no answer,
+``no_map``) before the mission ends ``stuck``: half the simulator's 60 s probe deadline."""
+REPLAN_PATIENCE_S = 120.0
+"""The same for replans failing one after the other (the robot brakes meanwhile): longer,
+for a global planner that crashed is restarted (``antnav up --restart``), which takes
+seconds, on a loaded machine tens of them."""
 WAITING_LOG_PERIOD_S = 5.0
 
 log = logging.getLogger("antnav.local_planner")
@@ -262,6 +290,11 @@ def fetch_map(
     return None
 
 
+def _is_permanent(reply: PlanReply) -> bool:
+    """Whether ``reply`` is an error that asking the same again cannot escape."""
+    return isinstance(reply, PlanError) and reply.code in PERMANENT_PLAN_ERRORS
+
+
 # --- the service -------------------------------------------------------------------------
 
 
@@ -277,11 +310,15 @@ class LocalPlannerService:
         plan_timeout_s: float,
         shutdown: threading.Event,
         counters: BusCounters,
+        first_plan_patience_s: float = FIRST_PLAN_PATIENCE_S,
+        replan_patience_s: float = REPLAN_PATIENCE_S,
     ) -> None:
         self.session = session
         self.topics = topics
         self.settings = settings
         self.plan_timeout_s = plan_timeout_s
+        self.first_plan_patience_s = first_plan_patience_s
+        self.replan_patience_s = replan_patience_s
         self.shutdown = shutdown
         self.counters = counters
         self.core = LocalPlannerCore(settings)
@@ -289,8 +326,10 @@ class LocalPlannerService:
         self.simulator_alive = threading.Event()
         self.stats: dict[str, int] = {
             "missions": 0,
+            "missions_stuck": 0,
             "plan_requests": 0,
             "plan_failures": 0,
+            "plans_other_algorithm": 0,
             "replans_deferred": 0,
             "odometry_skipped": 0,
             "ticks_answered": 0,
@@ -300,6 +339,13 @@ class LocalPlannerService:
         self._replan_retry_at: float | None = None
         """``time.monotonic()`` before which a failed replan is not asked again."""
         self._replan_backoff_s = FIRST_BACKOFF_S
+        self._replan_failing_since: float | None = None
+        """``time.monotonic()`` of the first failure of the replans failing now."""
+        self._replan_attempts = 0
+        self._last_failure = ""
+        """Why the latest plan query failed (for a mission's final reason)."""
+        self._ended: int | None = None
+        """The last mission whose end was logged."""
         self.clock_mode: str | None = None
         """The simulator's clock mode (``lockstep``/``realtime``), once a ClockTick came."""
         self.cmd_pub = Publisher(session, topics.cmd_vel, VelocityCommand, counters=counters)
@@ -477,28 +523,13 @@ class LocalPlannerService:
             self.core.defer_replan()
             self.stats["replans_deferred"] += 1
             request = None
-        backoff_s = FIRST_BACKOFF_S
-        while request is not None:
-            replan = self.core.pending_is_replan
-            reply = self._ask(request)
-            adopted = self.core.on_plan(reply)
-            if replan and adopted:
-                self._reset_replan_backoff()
-            elif replan:
-                self._replan_failed()
-            if adopted or self.core.phase != "planning":
-                break
-            outputs = self.core.outputs()  # "first plan failed" for whoever watches
-            self._publish(outputs)
-            if self.shutdown.wait(backoff_s) or not self.simulator_alive.is_set():
-                self.core.reset()  # gave up: the next odometry starts again
-                self._answered = None
-                return
-            backoff_s = min(MAX_BACKOFF_S, 2.0 * backoff_s)
-            request = self.core.retry_first_plan()
+        if request is not None and self.core.pending_is_replan:
+            self._replan(request)
+        elif request is not None and not self._first_plan(request):
+            return
         outputs = self.core.outputs()
-        if outputs.status is not None and outputs.status.status == "ready":
-            status = outputs.status
+        status = outputs.status
+        if status is not None and status.status == "ready":
             heading = status.initial_heading_rad
             log.info(
                 "mission %d ready: plan %s, start heading %s",
@@ -506,7 +537,74 @@ class LocalPlannerService:
                 status.plan_request_id,
                 "scenario's" if heading is None else f"{math.degrees(heading):.1f}°",
             )
+        elif status is not None and status.status == "stuck" and self._ended != self.core.mission:
+            self._ended = self.core.mission
+            self.stats["missions_stuck"] += 1
+            log.warning("mission %d ends at tick %d: %s", self.core.mission, status.tick,
+                        status.reason)  # fmt: skip
         self._publish(outputs)
+
+    def _first_plan(self, request: PlanRequest) -> bool:
+        """Ask a mission's first plan until it is adopted or the mission ends; False when
+        the service gave up instead (shutdown, or the simulator went): mission forgotten.
+
+        A permanent error ends the mission in the core after ``PERMANENT_ATTEMPTS``
+        (asked again after at least :data:`PERMANENT_RETRY_S`, so a map update on its
+        way can arrive); a transient failure is asked again with the back-off until
+        ``first_plan_patience_s`` have passed since the first attempt, then the mission
+        ends ``stuck`` with the last failure as its reason.
+        """
+        began = time.monotonic()
+        backoff_s = FIRST_BACKOFF_S
+        attempts = 0
+        next_request: PlanRequest | None = request
+        while next_request is not None:
+            reply = self._ask(next_request)
+            attempts += 1
+            if self.core.on_plan(reply) or self.core.phase != "planning":
+                return True
+            waited_s = time.monotonic() - began
+            if waited_s >= self.first_plan_patience_s:
+                self.core.end_mission(
+                    f"{FIRST_PLAN_FAILED}: {self._last_failure} for {waited_s:.0f} s "
+                    f"({attempts} attempts)"
+                )
+                return True
+            self._publish(self.core.outputs())  # "first plan failed (…)" for whoever watches
+            pause_s = max(backoff_s, PERMANENT_RETRY_S) if _is_permanent(reply) else backoff_s
+            pause_s = min(pause_s, self.first_plan_patience_s - waited_s)
+            if self.shutdown.wait(pause_s) or not self.simulator_alive.is_set():
+                self.core.reset()  # gave up: the next odometry starts again
+                self._answered = None
+                return False
+            backoff_s = min(MAX_BACKOFF_S, 2.0 * backoff_s)
+            next_request = self.core.retry_first_plan()
+        return True
+
+    def _replan(self, request: PlanRequest) -> None:
+        """Ask a replan once (this tick).  Adopted: the back-off starts again.  Failed:
+        the core ends the mission on ``no_path`` or the ``PERMANENT_ATTEMPTS``-th
+        permanent error; otherwise the next attempt waits out the back-off (at least
+        :data:`PERMANENT_RETRY_S` after a permanent error), and once replans have failed
+        for ``replan_patience_s`` the mission ends ``stuck``."""
+        reply = self._ask(request)
+        if self.core.on_plan(reply):
+            self._reset_replan_backoff()
+            return
+        if self.core.phase == "done":
+            return
+        now = time.monotonic()
+        if self._replan_failing_since is None:
+            self._replan_failing_since = now
+        self._replan_attempts += 1
+        failing_s = now - self._replan_failing_since
+        if failing_s >= self.replan_patience_s:
+            self.core.end_mission(
+                f"{REPLAN_FAILED}: {self._last_failure} for {failing_s:.0f} s "
+                f"({self._replan_attempts} attempts)"
+            )
+            return
+        self._replan_failed(permanent=_is_permanent(reply))
 
     def _replan_due(self) -> bool:
         """Whether to ask the pending replan now.  Inside the back-off after a failed one:
@@ -520,13 +618,18 @@ class LocalPlannerService:
             return False
         return not self.inbox.wait_for_odometry(remaining_s) and not self.shutdown.is_set()
 
-    def _replan_failed(self) -> None:
-        self._replan_retry_at = time.monotonic() + self._replan_backoff_s
+    def _replan_failed(self, *, permanent: bool) -> None:
+        pause_s = self._replan_backoff_s
+        if permanent:
+            pause_s = max(pause_s, PERMANENT_RETRY_S)
+        self._replan_retry_at = time.monotonic() + pause_s
         self._replan_backoff_s = min(MAX_BACKOFF_S, 2.0 * self._replan_backoff_s)
 
     def _reset_replan_backoff(self) -> None:
         self._replan_retry_at = None
         self._replan_backoff_s = FIRST_BACKOFF_S
+        self._replan_failing_since = None
+        self._replan_attempts = 0
 
     def _ask(self, request: PlanRequest) -> PlanReply:
         self.stats["plan_requests"] += 1
@@ -541,8 +644,13 @@ class LocalPlannerService:
                 if time.perf_counter() - began >= self.plan_timeout_s
                 else "no global planner answered"
             )
+            self._last_failure = why
             log.warning("plan %s failed after %.2f s: %s", request.request_id,
                         time.perf_counter() - began, why)  # fmt: skip
+        elif reply.algorithm != request.algorithm:
+            self.stats["plans_other_algorithm"] += 1
+            log.info("plan %s: %s asked, %s answered (the global planner fell back)",
+                     request.request_id, request.algorithm, reply.algorithm)  # fmt: skip
         return reply
 
     def _publish(self, outputs: TickOutputs) -> None:
@@ -579,6 +687,9 @@ def run(args: argparse.Namespace, options: BusOptions, settings: LocalPlannerSet
             plan_timeout_s=args.plan_timeout_s,
             shutdown=shutdown,
             counters=counters,
+            # --first-plan-patience-s / --replan-patience-s, where the parser has them
+            first_plan_patience_s=getattr(args, "first_plan_patience_s", FIRST_PLAN_PATIENCE_S),
+            replan_patience_s=getattr(args, "replan_patience_s", REPLAN_PATIENCE_S),
         )
         state = ["starting"]
 

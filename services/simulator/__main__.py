@@ -10,7 +10,10 @@ A mission:
 
 1. *probe*: publish tick 0 of the scenario's world (sensed, ground truth,
    clock, odometry); the local planner asks for its first plan and answers
-   with ``NavigationStatus(status="ready", initial_heading_rad=...)``;
+   with ``NavigationStatus(status="ready", initial_heading_rad=...)`` — or,
+   when its first plan failed for good, with a final status (``stuck``, the
+   reason): the mission then ends at once and its outcome is published
+   (``reached`` false, that reason, no step);
 2. rebuild the world with that heading (None: the scenario's) and publish
    tick 0 again — the first tick the local planner answers;
 3. ``--lockstep`` (default): for each tick wait for the local planner's
@@ -353,6 +356,11 @@ class SimulatorService:
         ready = self._handshake(probe)
         if self.shutdown.is_set():
             return None
+        if ready is not None and ready.status in FINAL_STATUSES:
+            core.end_before_start(ready)
+            outcome = self._finish(core)
+            log.warning("mission ended before its first step: %s", outcome.reason)
+            return outcome
         if ready is not None:
             core.set_initial_heading(ready.initial_heading_rad)
             heading = ready.initial_heading_rad
@@ -416,12 +424,23 @@ class SimulatorService:
         return False
 
     def _handshake(self, probe: TickMessages) -> NavigationStatus | None:
-        """Publish the probe tick and wait for the local planner's ``ready``."""
+        """Publish the probe tick and wait for the local planner's ``ready``, or a final
+        status of the probe tick (its first plan failed: the mission ends); None when
+        neither came within ``--first-deadline-s``."""
         mailbox = self.mailbox
         seen = mailbox.ready_count
+        tick = probe.odometry.tick
+
+        def final() -> NavigationStatus | None:
+            status = mailbox.statuses.get(tick)
+            return status if status is not None and status.status in FINAL_STATUSES else None
+
         self.publish_tick(probe)
-        if self._wait(lambda: mailbox.ready_count > seen, self.first_deadline_s):
-            return mailbox.ready
+        if self._wait(
+            lambda: mailbox.ready_count > seen or final() is not None, self.first_deadline_s
+        ):
+            with mailbox.changed:
+                return mailbox.ready if mailbox.ready_count > seen else final()
         return None
 
     def _lockstep(self, core: SimulatorCore) -> None:

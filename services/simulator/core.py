@@ -13,6 +13,9 @@ The mission ends, and :meth:`SimulatorCore.outcome` is final, exactly where
 
 * the local planner's status of tick ``k`` is ``reached`` (goal reached) or
   ``stuck`` (its reason): the world is not stepped for that tick;
+* before tick 0 is stepped, the local planner answers the probe with
+  ``stuck`` (its first plan failed; :meth:`SimulatorCore.end_before_start`):
+  no step at all, the outcome says why;
 * the world collides during the step of tick ``k`` (collision);
 * the clock reaches the scenario's time limit (time limit).
 
@@ -239,6 +242,17 @@ class SimulatorCore:
             self.missed_ticks += 1
             self.world.step_without_command()
         return self._after_step()
+
+    def end_before_start(self, status: NavigationStatus) -> bool:
+        """End the mission on a final status answering the probe (the current tick, not
+        stepped yet): what a local planner whose first plan failed sends instead of
+        ``ready``.  True when it ended (False: not final, or not for this tick)."""
+        if self.done:
+            return True
+        if status.tick != self.tick or status.status not in FINAL_STATUSES:
+            return False
+        self.record_status(status)
+        return self._final(status)
 
     def _final(self, status: NavigationStatus) -> bool:
         if status.status not in FINAL_STATUSES:

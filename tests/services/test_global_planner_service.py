@@ -225,6 +225,8 @@ def test_a_bad_request_gets_its_error_code_and_the_service_stays_up(
 
 def test_rejected_requests_are_counted_in_the_status(running: Running) -> None:
     key = f"rejected:{running.topics.plan}"
+    planned = ask(running.session, running.topics, encode(request("counted", iterations=5)))
+    assert isinstance(planned, PlanResultMsg), planned  # a GlobalPath, whatever ran before
     with collect(running.session, running.topics.status(SERVICE), ServiceStatus) as status:
         before = status.wait_for(lambda msgs: len(msgs) >= 1, WAIT_S)[-1].counters.get(key, 0)
         assert ask(running.session, running.topics, b"not json").code == "bad_request"  # type: ignore[union-attr]
@@ -257,8 +259,9 @@ def test_waits_for_the_map_and_follows_its_changes_during_a_slow_plan(tmp_path: 
         stack.enter_context(run_service("services.map_server", ["--map", str(map_file)], hub))
         wait_for_services(session, topics, [SERVICE], STARTUP_TIMEOUT_S)
 
-        # A slow plan (~1 s) runs while the map changes under it.
-        slow = request("slow", iterations=6000)
+        # A slow plan (~1 s; 4000 × 50 ants × 400 cells stays within ACO's work budget,
+        # so it is a colony, not the A* fallback) runs while the map changes under it.
+        slow = request("slow", iterations=4000)
         answers: list[PlanResultMsg | PlanError] = []
         thread = threading.Thread(target=lambda: answers.append(ask(session, topics, encode(slow))))
         thread.start()

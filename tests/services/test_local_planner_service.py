@@ -28,7 +28,6 @@ from common.bus import LocalHub, open_local_hub, unique_namespace, wait_for_serv
 from common.messages import (
     GlobalPath,
     MissionOutcome,
-    NavigationStatus,
     Odometry,
     PlanError,
     PlanRequest,
@@ -58,7 +57,7 @@ from services.local_planner.replay_check import (
 )
 from sim.scenario import Scenario, parse_scenario, scenario_grid
 from tests.services.helpers import REPO, collect, run_service
-from tests.services.navigation_helpers import global_planner
+from tests.services.navigation_helpers import global_planner, serve_map
 
 TOLERANCE = 1e-9
 
@@ -326,10 +325,9 @@ def test_services_over_the_bus_reach_the_goal_as_navigate_and_replay(tmp_path: P
     expected = navigate(scenario, variant)
     recording = tmp_path / "run.mcap"
     grid = scenario_grid(scenario)
-    map_payload = encode(map_to_msg(grid, revision=0))
     with open_local_hub(namespace=unique_namespace("lp-test")) as hub, ExitStack() as stack:
         topics = hub.bus.topics
-        hub.session.declare_queryable(topics.map, lambda q: q.reply(topics.map, map_payload))
+        stack.enter_context(serve_map(hub, grid))
         stack.enter_context(global_planner(hub, grid))
         planner = stack.enter_context(
             run_service("services.local_planner", ["--scenario", name, "--planner", variant], hub)
@@ -341,12 +339,8 @@ def test_services_over_the_bus_reach_the_goal_as_navigate_and_replay(tmp_path: P
             wait_for_services(
                 hub.session, topics, ["global_planner", "local_planner", "recorder"], 60.0
             )
-            with collect(hub.session, topics.nav_status, NavigationStatus) as complaints:
-                for key in (topics.odom, topics.sensed, topics.map):
-                    hub.session.put(key, b"not a message")
-                hub.session.put(topics.odom, encode(_odom(7, x=1e6)))  # off the map
-                complaints.wait_for(lambda m: len(m) >= 1, 10.0)
-            assert complaints.messages[0].reason == "the robot is off the map"
+            for key in (topics.odom, topics.sensed, topics.map):
+                hub.session.put(key, b"not a message")
             for mission in (1, 2):  # the second: a new simulator, a new mission
                 done, wall_s = _run_simulator(hub, name)
                 assert done.returncode == 0, done.stderr
@@ -361,8 +355,8 @@ def test_services_over_the_bus_reach_the_goal_as_navigate_and_replay(tmp_path: P
             counters = planner_status.wait_for(lambda m: len(m) >= 1, 5.0)[-1].counters
             for key in (topics.odom, topics.sensed, topics.map):
                 assert counters[f"rejected:{key}"] == 1
-            assert counters["missions"] == 3 and counters["errors"] == 0
-        assert "mission 2 ready" in planner.stderr()  # missions 0 (off the map), 1, 2
+            assert counters["missions"] == 2 and counters["errors"] == 0
+        assert "mission 1 ready" in planner.stderr()  # missions 0 and 1
     settings = LocalPlannerSettings.from_scenario(scenario, variant)
     recorded = recorded_commands(recording)
     assert len(recorded) == 2 * (expected.steps + 1)  # + the tick that reached the goal

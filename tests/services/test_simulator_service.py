@@ -22,7 +22,6 @@ from common.messages import (
     VelocityCommand,
     decode,
     encode,
-    map_to_msg,
 )
 from services.global_planner.planner import plan
 from services.local_planner.config import DWAConfig
@@ -30,7 +29,7 @@ from services.local_planner.navigator import Navigator
 from services.simulator.core import SimulatorCore
 from sim.scenario import Scenario, parse_scenario, scenario_grid, start_cell
 from tests.services.helpers import REPO, collect, run_service
-from tests.services.navigation_helpers import global_planner
+from tests.services.navigation_helpers import global_planner, serve_map
 
 TOLERANCE = 1e-9
 
@@ -299,10 +298,9 @@ def test_realtime_over_the_bus_follows_the_wall_clock_and_reaches_the_goal(
     scenario = load(str(path))
     expected = navigate(scenario, "improved")  # 73 steps: 7.3 s of wall time
     grid = scenario_grid(scenario)
-    map_payload = encode(map_to_msg(grid, revision=0))
     with open_local_hub(namespace=unique_namespace("sim-test")) as hub, ExitStack() as stack:
         topics = hub.bus.topics
-        hub.session.declare_queryable(topics.map, lambda q: q.reply(topics.map, map_payload))
+        stack.enter_context(serve_map(hub, grid))
         stack.enter_context(global_planner(hub, grid))
         stack.enter_context(run_service("services.local_planner", ["--scenario", str(path)], hub))
         outcomes = stack.enter_context(collect(hub.session, topics.outcome, MissionOutcome))
