@@ -49,7 +49,7 @@ import signal
 import socket
 import threading
 import time
-from collections import Counter
+from collections import Counter, deque
 from collections.abc import Callable, Iterable, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass, field
@@ -93,6 +93,10 @@ CONNECT_RETRY = {"period_init_ms": 100, "period_max_ms": 1000, "period_increase_
 peer its meeting point (for as long as it runs)."""
 
 WARNING_PERIOD_S = 1.0
+SENDER_GRACE_S = 1.0
+"""How long a message from a session whose token is not known yet waits for it."""
+PARKED_MAX = 64
+"""At most this many such messages wait per subscriber; more are refused at once."""
 """At most one warning per key per this period about rejected payloads."""
 
 _ENDPOINT = re.compile(r"^[a-z][a-z0-9+-]*/\S+$")
@@ -601,7 +605,9 @@ class TokenHolders:
         self._prefix = topics.alive(service) + "/"
         self._lock = threading.Condition()
         self._zids: frozenset[str] = frozenset()
-        self._on_change = on_change
+        self._listeners: list[Callable[[frozenset[str]], None]] = (
+            [on_change] if on_change is not None else []
+        )
         self._subscriber = session.liveliness().declare_subscriber(
             self._prefix + "*", self._on_token, history=True
         )
@@ -615,8 +621,14 @@ class TokenHolders:
                 self._zids = self._zids - {zid}
             zids = self._zids
             self._lock.notify_all()
-        if self._on_change is not None:
-            self._on_change(zids)
+            listeners = list(self._listeners)
+        for listener in listeners:
+            listener(zids)
+
+    def add_listener(self, listener: Callable[[frozenset[str]], None]) -> None:
+        """Also call ``listener(holders)`` on every change (on a Zenoh thread)."""
+        with self._lock:
+            self._listeners.append(listener)
 
     @property
     def zids(self) -> frozenset[str]:
@@ -861,7 +873,12 @@ class TypedSubscriber(Generic[M]):
         self._counters = counters
         self._senders = senders
         self._lock = threading.Lock()
+        self._parked: deque[tuple[float, str, str, M]] = deque()
+        """(deadline, sender, key, message) of messages whose sender's token is not known yet."""
+        self._expiry: threading.Timer | None = None
         self._warnings = _RateLimitedWarnings(logger, WARNING_PERIOD_S)
+        if senders is not None:
+            senders.add_listener(self._on_holders)
         self._subscriber = session.declare_subscriber(key, self._on_sample)
 
     def _refuse(self, key: str, reason: str, text: str) -> None:
@@ -886,16 +903,11 @@ class TypedSubscriber(Generic[M]):
                 self._refuse(key, MALFORMED, f"rejected a payload on {key}: {err}")
                 return
             if self._senders is not None and not self._senders.sent(sample):
-                self._refuse(
-                    key,
-                    FOREIGN,
-                    f"ignored a message on {key} from {sender_of(sample) or 'an unnamed source'}:"
-                    f" only the {self._senders.service} may send it",
-                )
+                sender = sender_of(sample)
+                if sender is None or not self._park(sender, key, msg):
+                    self._refuse_foreign(key, sender)
                 return
-            with self._lock:
-                self.received += 1
-            self._handler(msg)
+            self._deliver(msg)
         except UnusableMessageError as err:
             self._refuse(key, err.reason, f"ignored a message on {key}: {err}")
         except Exception as err:
@@ -905,8 +917,78 @@ class TypedSubscriber(Generic[M]):
                 key, f"handler for {key} raised {type(err).__name__}: {err}", exc_info=True
             )
 
+    def _deliver(self, msg: M) -> None:
+        with self._lock:
+            self.received += 1
+        self._handler(msg)
+
+    def _refuse_foreign(self, key: str, sender: str | None) -> None:
+        assert self._senders is not None
+        self._refuse(
+            key,
+            FOREIGN,
+            f"ignored a message on {key} from {sender or 'an unnamed source'}: "
+            f"only the {self._senders.service} may send it",
+        )
+
+    def _park(self, sender: str, key: str, msg: M) -> bool:
+        """Hold a message whose sender's token may still be on its way (a token and the
+        first message after it can overtake each other): delivered if the token comes
+        within :data:`SENDER_GRACE_S`, else refused as foreign.  False when full."""
+        now = time.monotonic()
+        self._expire(now)
+        with self._lock:
+            if len(self._parked) >= PARKED_MAX:
+                return False
+            self._parked.append((now + SENDER_GRACE_S, sender, key, msg))
+            if self._expiry is None or not self._expiry.is_alive():
+                self._expiry = threading.Timer(SENDER_GRACE_S + 0.01, self._expire_later)
+                self._expiry.daemon = True
+                self._expiry.start()
+        return True
+
+    def _expire_later(self) -> None:
+        """The timer's end: refuse what waited too long, and wait again for the rest."""
+        self._expire(time.monotonic())
+        with self._lock:
+            self._expiry = None
+            pending = bool(self._parked)
+        if pending:
+            with self._lock:
+                self._expiry = threading.Timer(SENDER_GRACE_S / 2, self._expire_later)
+                self._expiry.daemon = True
+                self._expiry.start()
+
+    def _expire(self, now: float) -> None:
+        expired = []
+        with self._lock:
+            while self._parked and self._parked[0][0] <= now:
+                expired.append(self._parked.popleft())
+        for _, sender, key, _msg in expired:
+            self._refuse_foreign(key, sender)
+
+    def _on_holders(self, holders: frozenset[str]) -> None:
+        """A token came or went: deliver what its holder sent before it was known."""
+        self._expire(time.monotonic())
+        with self._lock:
+            ready = [item for item in self._parked if item[1] in holders]
+            self._parked = deque(item for item in self._parked if item[1] not in holders)
+        for _, _sender, key, msg in ready:
+            try:
+                self._deliver(msg)
+            except UnusableMessageError as err:
+                self._refuse(key, err.reason, f"ignored a message on {key}: {err}")
+            except Exception as err:
+                with self._lock:
+                    self.failed += 1
+                self._warnings.warn(key, f"handler for {key} raised {type(err).__name__}: {err}")
+
     def undeclare(self) -> None:
         self._subscriber.undeclare()
+        with self._lock:
+            expiry, self._expiry = self._expiry, None
+        if expiry is not None:
+            expiry.cancel()
 
     def __enter__(self) -> TypedSubscriber[M]:
         return self

@@ -59,6 +59,19 @@ def build_parser() -> argparse.ArgumentParser:
         default=10.0,
         help="how long one plan query waits for its answer (default %(default)s)",
     )
+    parser.add_argument(
+        "--first-plan-patience-s",
+        type=positive_float,
+        default=30.0,
+        help="how long a mission's first plan is asked again while it fails transiently "
+        "(no global planner, no answer) before the mission ends stuck (default %(default)s)",
+    )
+    parser.add_argument(
+        "--replan-patience-s",
+        type=positive_float,
+        default=120.0,
+        help="the same for replans failing one after the other (default %(default)s)",
+    )
     add_bus_arguments(parser)
     return parser
 

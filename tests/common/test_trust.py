@@ -118,3 +118,25 @@ def test_the_simulator_refuses_an_answer_to_a_tick_it_has_not_published() -> Non
         mailbox.on_status(status)
     assert mailbox.latest_command is not None and mailbox.latest_command.tick == 40
     assert mailbox.final_status is None
+
+
+def test_a_message_that_overtook_its_senders_token_is_delivered_when_the_token_comes() -> None:
+    """Under load a token and the first message after it can arrive in either order: the
+    message waits up to ``SENDER_GRACE_S`` for the token instead of being refused."""
+    with hub_and_two_clients() as (hub, planner, _):
+        topics = hub.bus.topics
+        counters = BusCounters()
+        got: list[VelocityCommand] = []
+        holders = TokenHolders(hub.session, topics, "local_planner")
+        subscriber = TypedSubscriber(
+            hub.session, topics.cmd_vel, VelocityCommand, got.append,
+            counters=counters, senders=holders,
+        )  # fmt: skip
+        Publisher(planner, topics.cmd_vel, VelocityCommand).publish(_command(7))
+        time.sleep(0.2)  # arrived, sender unknown: waiting
+        assert not got and counters.refusals(FOREIGN) == 0
+        with declare_alive(planner, topics, "local_planner"):
+            _wait(lambda: got, "the parked command")
+        assert [m.tick for m in got] == [7] and counters.refusals(FOREIGN) == 0
+        subscriber.undeclare()
+        holders.undeclare()
