@@ -3,21 +3,16 @@ recording reported (``recording_error``, a warning line, exit 4) without stoppin
 
 from __future__ import annotations
 
-import contextlib
 import json
-import os
 import re
 import subprocess
 import sys
-import tempfile
-from collections.abc import Iterator
 from pathlib import Path
-
-import pytest
 
 from antnav import up_command
 from antnav.launcher import ServiceProcess
 from common.recording import inspect_recording
+from tests.tmpfs import tiny_tmpfs
 
 REPO = Path(__file__).resolve().parents[2]
 ANTNAV = Path(sys.executable).with_name("antnav")
@@ -97,33 +92,10 @@ def test_two_deployments_started_together_record_to_two_whole_files(tmp_path: Pa
         assert summary.counts()["antnav/robot/odom"] > 100
 
 
-@contextlib.contextmanager
-def _tiny_tmpfs(size: str) -> Iterator[Path]:
-    """A freshly mounted tmpfs of ``size``; skips the test when that is not possible."""
-    if os.geteuid() != 0:
-        pytest.skip("mounting a tmpfs needs root")
-    folder = Path(tempfile.mkdtemp(prefix="antnav-full-"))
-    mounted = subprocess.run(
-        ["mount", "-t", "tmpfs", "-o", f"size={size}", "tmpfs", str(folder)],
-        capture_output=True,
-        text=True,
-        check=False,
-    )
-    if mounted.returncode != 0:
-        folder.rmdir()
-        pytest.skip(f"cannot mount a tmpfs here: {mounted.stderr.strip() or mounted.returncode}")
-    try:
-        yield folder
-    finally:
-        if subprocess.run(["umount", str(folder)], check=False).returncode != 0:
-            subprocess.run(["umount", "-l", str(folder)], check=False)
-        folder.rmdir()
-
-
 def test_a_recording_on_a_full_disk_is_reported_and_the_mission_completes(
     tmp_path: Path,
 ) -> None:
-    with _tiny_tmpfs("256k") as folder:
+    with tiny_tmpfs("256k") as folder:
         record = folder / "x.mcap"  # sample-small records about 550 kB: it cannot fit
         status, outcome, stderr = _finish(
             _up(tmp_path, "--record", str(record), "--log-dir", str(tmp_path / "logs"))

@@ -8,20 +8,15 @@ tmpfs (ENOSPC), which needs root and is skipped with its reason otherwise.
 
 from __future__ import annotations
 
-import contextlib
 import json
-import os
 import resource
 import signal
 import subprocess
 import sys
-import tempfile
 import threading
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 from pathlib import Path
-
-import pytest
 
 from common.bus import (
     Publisher,
@@ -32,6 +27,7 @@ from common.bus import (
 )
 from common.messages import GroundTruth, MovingObstacle, RobotState, ServiceStatus, Time
 from services.recorder.core import EXIT_WRITE_FAILED
+from tests.tmpfs import tiny_tmpfs
 
 REPO = Path(__file__).resolve().parents[2]
 STARTUP_TIMEOUT_S = 20.0
@@ -48,29 +44,6 @@ def _ground_truth(i: int) -> GroundTruth:
     return GroundTruth(
         stamp=Time(sec=i, nsec=0), tick=i, robot=robot, moving=moving, collided=False, appeared=[]
     )
-
-
-@contextlib.contextmanager
-def _tiny_tmpfs(size: str) -> Iterator[Path]:
-    """A freshly mounted tmpfs of ``size``; skips the test when that is not possible."""
-    if os.geteuid() != 0:
-        pytest.skip("mounting a tmpfs needs root")
-    folder = Path(tempfile.mkdtemp(prefix="antnav-full-"))
-    mounted = subprocess.run(
-        ["mount", "-t", "tmpfs", "-o", f"size={size}", "tmpfs", str(folder)],
-        capture_output=True,
-        text=True,
-        check=False,
-    )
-    if mounted.returncode != 0:
-        folder.rmdir()
-        pytest.skip(f"cannot mount a tmpfs here: {mounted.stderr.strip() or mounted.returncode}")
-    try:
-        yield folder
-    finally:
-        if subprocess.run(["umount", str(folder)], check=False).returncode != 0:
-            subprocess.run(["umount", "-l", str(folder)], check=False)
-        folder.rmdir()
 
 
 def _record_until_the_disk_is_full(
@@ -161,7 +134,7 @@ def test_a_file_size_limit_is_one_line_exit_4_and_a_readable_file(tmp_path: Path
 
 
 def test_a_full_tmpfs_is_one_line_exit_4_and_a_readable_file() -> None:
-    with _tiny_tmpfs("256k") as folder:
+    with tiny_tmpfs("256k") as folder:
         output = folder / "full.mcap"
         done, status = _record_until_the_disk_is_full(output)
         _check_the_failure(output, done, status, "No space left on device (ENOSPC)")
