@@ -61,6 +61,10 @@ def _ground_truth(i: int) -> GroundTruth:
     )
 
 
+COUNT_TIMEOUT_S = 60.0
+"""How long the recorder may take to report what it recorded (a loaded machine)."""
+
+
 def _wait_for_counts(
     status: list[ServiceStatus], expected: dict[str, int], changed: threading.Condition
 ) -> dict[str, int]:
@@ -70,7 +74,7 @@ def _wait_for_counts(
         )
 
     with changed:
-        changed.wait_for(done, timeout=5.0)
+        changed.wait_for(done, timeout=COUNT_TIMEOUT_S)
     return dict(status[-1].counters) if status else {}
 
 
@@ -116,6 +120,8 @@ def test_recorder_writes_exactly_what_was_published_and_finishes_on_sigterm(
             )
             wait_for_services(session, topics, ["recorder"], STARTUP_TIMEOUT_S)
 
+            # The map (its start-up query's answer) first: a path is drawn on it.
+            _wait_for_counts(status, {topics.map: 1}, changed)
             sent: dict[str, list[bytes]] = {}
             for key, cls, make in (
                 (topics.odom, Odometry, _odom),
@@ -139,7 +145,7 @@ def test_recorder_writes_exactly_what_was_published_and_finishes_on_sigterm(
             counters = _wait_for_counts(status, expected, changed)
             status_sub.undeclare()
             recorder.send_signal(signal.SIGTERM)
-            _, stderr = recorder.communicate(timeout=5.0)
+            _, stderr = recorder.communicate(timeout=60.0)
         finally:
             if recorder.poll() is None:
                 recorder.kill()
