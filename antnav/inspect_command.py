@@ -34,15 +34,18 @@ def run(args: argparse.Namespace) -> int:
     except RecordingError as err:
         raise CliError("bad_recording", str(err)) from None
     problem = summary.problem()
+    # Torn with nothing before the tear (e.g. a writer that died before its first flush):
+    # there is no recording to report on, only the damage.
+    unreadable = problem is not None and summary.message_count == 0 and not summary.channels
     if args.json:
         report = _as_json(summary)
-        if summary.damaged:
+        if summary.damaged or unreadable:
             report["error"] = {"code": "damaged_recording", "message": problem}
         sys.stdout.write(msgspec.json.encode(report).decode() + "\n")
     else:
         for line in format_summary(summary):
             print(line)
-    if summary.damaged:
+    if summary.damaged or unreadable:
         print(f"antnav: error: {problem}", file=sys.stderr)
         return EXIT_BAD_INPUT
     if problem is not None and not summary.being_written:
