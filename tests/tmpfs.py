@@ -1,8 +1,10 @@
-"""A tiny tmpfs for disk-full tests (root only; the tests that use it skip otherwise)."""
+"""Full disks for the disk-full tests: a tiny tmpfs (root only; the tests that use it
+skip otherwise) and a stream that fills up (anywhere)."""
 
 from __future__ import annotations
 
 import contextlib
+import errno
 import os
 import subprocess
 import tempfile
@@ -33,3 +35,35 @@ def tiny_tmpfs(size: str) -> Iterator[Path]:
         if subprocess.run(["umount", str(folder)], check=False).returncode != 0:
             subprocess.run(["umount", "-l", str(folder)], check=False)
         folder.rmdir()
+
+
+class DiskThatFills:
+    """A file on a disk with ``capacity`` bytes: the write that does not fit writes what
+    fits and raises ENOSPC, as a full file system does."""
+
+    def __init__(self, path: Path, capacity: int) -> None:
+        self._file = open(path, "wb")  # noqa: SIM115 - closed in close()
+        self._capacity = capacity
+        self._written = 0
+
+    def write(self, data: bytes) -> int:
+        room = self._capacity - self._written
+        if len(data) > room:
+            self._file.write(bytes(data[: max(0, room)]))
+            self._written = self._capacity
+            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+        self._file.write(data)
+        self._written += len(data)
+        return len(data)
+
+    def tell(self) -> int:
+        return self._written
+
+    def flush(self) -> None:
+        self._file.flush()
+
+    def fileno(self) -> int:
+        return self._file.fileno()
+
+    def close(self) -> None:
+        self._file.close()

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import errno
 import json
 import os
 import random
@@ -30,6 +29,7 @@ from common.recording import (
     iter_recorded,
     recorder_counts,
 )
+from tests.tmpfs import DiskThatFills
 
 REPO = Path(__file__).resolve().parents[2]
 
@@ -330,44 +330,12 @@ def test_create_new_refuses_an_existing_file(tmp_path: Path) -> None:
 # --- disk full -------------------------------------------------------------------------------
 
 
-class _DiskThatFills:
-    """A file on a disk with ``capacity`` bytes: the write that does not fit writes what
-    fits and raises ENOSPC, as a full file system does."""
-
-    def __init__(self, path: Path, capacity: int) -> None:
-        self._file = open(path, "wb")  # noqa: SIM115 - closed in close()
-        self._capacity = capacity
-        self._written = 0
-
-    def write(self, data: bytes) -> int:
-        room = self._capacity - self._written
-        if len(data) > room:
-            self._file.write(bytes(data[: max(0, room)]))
-            self._written = self._capacity
-            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
-        self._file.write(data)
-        self._written += len(data)
-        return len(data)
-
-    def tell(self) -> int:
-        return self._written
-
-    def flush(self) -> None:
-        self._file.flush()
-
-    def fileno(self) -> int:
-        return self._file.fileno()
-
-    def close(self) -> None:
-        self._file.close()
-
-
 def test_a_full_disk_ends_the_recording_with_one_line_and_the_file_reads_up_to_there(
     tmp_path: Path,
 ) -> None:
     path = tmp_path / "full.mcap"
     recorder = McapRecorder(
-        path, stream=_DiskThatFills(path, 20_000), chunk_size=1_024, flush_interval_s=None
+        path, stream=DiskThatFills(path, 20_000), chunk_size=1_024, flush_interval_s=None
     )
     recorder.add_topic("antnav/r1/odom", "antnav.Odometry", ODOM_SCHEMA)
     written = 0

@@ -3,8 +3,6 @@ misses, and how it ends on a write error."""
 
 from __future__ import annotations
 
-import errno
-import os
 import threading
 from pathlib import Path
 from types import SimpleNamespace
@@ -29,6 +27,7 @@ from services.recorder.core import (
     sample_source,
     schema_of_encoding,
 )
+from tests.tmpfs import DiskThatFills
 
 TOPICS = Topics("antnav")
 ODOM_ENCODING = "application/json;antnav.Odometry"
@@ -123,41 +122,12 @@ def test_the_writer_writes_everything_queued_in_order_and_drains_on_stop(
     }
 
 
-class _FullDisk:
-    """A stream that takes ``capacity`` bytes, then fails with ENOSPC."""
-
-    def __init__(self, path: Path, capacity: int) -> None:
-        self._file = open(path, "wb")  # noqa: SIM115 - closed in close()
-        self._room = capacity
-        self._written = 0
-
-    def write(self, data: bytes) -> int:
-        if len(data) > self._room:
-            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
-        self._file.write(data)
-        self._room -= len(data)
-        self._written += len(data)
-        return len(data)
-
-    def tell(self) -> int:
-        return self._written
-
-    def flush(self) -> None:
-        self._file.flush()
-
-    def fileno(self) -> int:
-        return self._file.fileno()
-
-    def close(self) -> None:
-        self._file.close()
-
-
 def test_a_write_error_ends_the_writing_once_and_later_samples_count_as_dropped(
     tmp_path: Path,
 ) -> None:
     path = tmp_path / "full.mcap"
     recorder = McapRecorder(
-        path, stream=_FullDisk(path, 30_000), chunk_size=2_048, flush_interval_s=0.05
+        path, stream=DiskThatFills(path, 30_000), chunk_size=2_048, flush_interval_s=0.05
     )
     core = RecorderCore(recorder, TOPICS, draw=False)
     queue = SampleQueue()
