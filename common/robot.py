@@ -26,6 +26,11 @@ CONTROL_PERIOD_S = 0.1
 COMMAND_TIMEOUT_S = 0.5
 """A base controller brakes when commands stop for this long (5 control periods)."""
 
+MIN_RADIUS_M = 0.005
+"""Smallest non-zero footprint radius (5 mm).  The swept collision check samples the
+path every r/2, so a radius of 1e-290 m would ask for ~1e288 poses per period; below
+5 mm a robot is a point for any practical map, and 0 says so."""
+
 
 class RobotLimits(msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_only=True):
     """Speed and acceleration limits of a differential-drive (unicycle) robot, Eq 4.1–4.2."""
@@ -37,7 +42,7 @@ class RobotLimits(msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_on
     decel_mps2: float = BRAKING_DECEL_MPS2
     yaw_accel_rps2: float = PAPER_YAW_ACCEL_RPS2
     radius_m: float = 0.0
-    """Circular footprint radius; 0 is the paper's point robot."""
+    """Circular footprint radius; 0 is the paper's point robot, else >= MIN_RADIUS_M."""
 
 
 class Pose(msgspec.Struct, frozen=True):

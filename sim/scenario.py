@@ -74,7 +74,7 @@ import numpy as np
 from common.grid import Cell, OccupancyGrid
 from common.map_formats import MAX_MAP_FILE_BYTES, MapFormatError, load_map, parse_text_grid
 from common.messages import MAX_ANGLE_RAD, MAX_COORDINATE_M, MAX_SPEED_MPS, MIN_CELL_SIZE_M
-from common.robot import CONTROL_PERIOD_S, Pose, RobotLimits
+from common.robot import CONTROL_PERIOD_S, MIN_RADIUS_M, Pose, RobotLimits
 from sim.collision import footprint_hits_grid
 from sim.routes import MovingObstacle
 from sim.world import DEFAULT_DETECTION_RADIUS_M, TimedCells, World
@@ -424,6 +424,13 @@ def _validate_robot(robot: RobotLimits, source: str) -> None:
             raise ScenarioError(source, f"robot.{name}", value, "must be >= 0")
         if value > MAX_ROBOT_LIMIT:
             raise ScenarioError(source, f"robot.{name}", value, f"must be <= {MAX_ROBOT_LIMIT:g}")
+    if 0.0 < robot.radius_m < MIN_RADIUS_M:
+        raise ScenarioError(
+            source,
+            "robot.radius_m",
+            robot.radius_m,
+            f"must be 0 (a point robot) or >= {MIN_RADIUS_M:g} m",
+        )
     if abs(robot.min_speed_mps) > MAX_ROBOT_LIMIT:
         raise ScenarioError(
             source,
