@@ -42,27 +42,25 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def resolve_scenario(text: str) -> Path:
-    """A scenario file path, or a shipped scenario's name (``sim/scenarios/NAME.toml``)."""
-    from sim.scenario import SCENARIO_DIR, shipped_scenarios
+    """A scenario file path, or a shipped scenario's name (:func:`sim.shipped.resolve_scenario`);
+    an unknown name is a one-line CliError."""
+    from sim.scenario import ScenarioError
+    from sim.shipped import resolve_scenario as resolve
 
-    path = Path(text)
-    if path.exists() or path.suffix == ".toml" or len(path.parts) != 1:
-        return path
-    shipped = SCENARIO_DIR / f"{text}.toml"
-    if shipped.is_file():
-        return shipped
-    names = ", ".join(p.stem for p in shipped_scenarios())
-    raise CliError(
-        "bad_scenario", f"{text}: no such scenario file or shipped scenario (shipped: {names})"
-    )
+    try:
+        return resolve(text)
+    except ScenarioError as err:
+        raise CliError("bad_scenario", str(err)) from None
 
 
 def load(text: str) -> Scenario:
-    """:func:`resolve_scenario` then :func:`load_scenario`; a bad file is a one-line CliError."""
-    from sim.scenario import ScenarioError, load_scenario
+    """A scenario by file or shipped name (:func:`sim.shipped.load_named_scenario`); an unknown
+    name or a bad file is a one-line CliError."""
+    from sim.scenario import ScenarioError
+    from sim.shipped import load_named_scenario
 
     try:
-        return load_scenario(resolve_scenario(text))
+        return load_named_scenario(text)
     except ScenarioError as err:
         raise CliError("bad_scenario", str(err)) from None
 

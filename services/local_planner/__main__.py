@@ -77,23 +77,23 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    from antnav.errors import CliError
     from services.local_planner.service import run
+    from sim.scenario import ScenarioError
 
     return service_main(
         SERVICE, argv, build_parser(), _setup, lambda args, prepared: run(args, *prepared),
-        input_errors=(CliError,),
+        input_errors=(ScenarioError,),
     )  # fmt: skip
 
 
 def _setup(args: argparse.Namespace) -> tuple[BusOptions, object]:
     """Bus options and the planner settings from the scenario."""
-    from antnav.navigate_command import load
     from services.local_planner.core import LocalPlannerSettings
+    from sim.shipped import load_named_scenario
 
     options = options_from_args(args)
     settings = LocalPlannerSettings.from_scenario(
-        load(args.scenario),
+        load_named_scenario(args.scenario),
         args.planner,
         algorithm=args.global_algorithm,
         seed=args.seed,

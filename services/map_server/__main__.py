@@ -101,13 +101,13 @@ def source_from_args(args: argparse.Namespace) -> MapSource:
     if args.scenario is not None:
         if args.cell_size is not None:
             raise MapSourceError("--cell-size applies to --map; a scenario sets map.cell_size_m")
-        from antnav.errors import CliError
-        from antnav.navigate_command import resolve_scenario
+        from sim.scenario import ScenarioError
+        from sim.shipped import resolve_scenario
 
         try:
             path = resolve_scenario(args.scenario)
-        except CliError as err:
-            raise MapSourceError(err.message) from None
+        except ScenarioError as err:
+            raise MapSourceError(str(err)) from None
         return MapSource(path, "scenario")
     return MapSource(Path(args.map), "map", args.cell_size)
 

@@ -620,22 +620,21 @@ def run(args: argparse.Namespace, options: BusOptions, scenario: object) -> int:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    from antnav.errors import CliError
     from sim.scenario import ScenarioError
 
     return service_main(
         SERVICE, argv, build_parser(), _setup, lambda args, prepared: run(args, *prepared),
-        input_errors=(ScenarioError, CliError),
+        input_errors=(ScenarioError,),
     )  # fmt: skip
 
 
 def _setup(args: argparse.Namespace) -> tuple[BusOptions, object]:
     """Bus options and the scenario, every problem found now, as one line."""
-    from antnav.navigate_command import load
     from sim.scenario import build_world, randomized_phases
+    from sim.shipped import load_named_scenario
 
     options = options_from_args(args)
-    scenario = load(args.scenario)
+    scenario = load_named_scenario(args.scenario)
     if args.phase_seed is not None:
         scenario = randomized_phases(scenario, args.phase_seed)
     build_world(scenario)
