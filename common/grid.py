@@ -98,6 +98,41 @@ class OccupancyGrid:
         row = self.rows - 1 - int(np.floor((y - self.origin_xy_m[1]) / self.cell_size_m))
         return (row, col)
 
+    @property
+    def extent_xy_m(self) -> tuple[float, float, float, float]:
+        """``(x_min, x_max, y_min, y_max)`` of the map in world metres (the outer cell edges)."""
+        x_min, y_min = self.origin_xy_m
+        return (
+            x_min,
+            x_min + self.cols * self.cell_size_m,
+            y_min,
+            y_min + self.rows * self.cell_size_m,
+        )
+
+    def free_cell_at_xy(self, x: float, y: float, role: str) -> Cell:
+        """The free cell containing world point (x, y) in metres.
+
+        :class:`GridError` naming ``role`` (e.g. "start" or "--start-xy") when the point is
+        not a finite number, lies off the map (the far edges belong to no cell) or in a
+        blocked cell.
+        """
+        where = f"{role} ({x:g}, {y:g}) m"
+        if not (np.isfinite(x) and np.isfinite(y)):
+            raise GridError(f"{where} is not a finite point")
+        x_min, x_max, y_min, y_max = self.extent_xy_m
+        cell = self.xy_to_cell(x, y)
+        if not self.contains(cell):
+            raise GridError(
+                f"{where} is off the map (x {x_min:g} to {x_max:g} m, y {y_min:g} to {y_max:g} m)"
+            )
+        if self.blocked[cell]:
+            raise GridError(f"{where} is in blocked cell ({cell[0]}, {cell[1]})")
+        return cell
+
+    def cells_to_xy(self, cells: list[Cell] | tuple[Cell, ...]) -> list[tuple[float, float]]:
+        """World (x, y) in metres of each cell's centre, in order (a path in the map frame)."""
+        return [self.cell_center_xy(cell) for cell in cells]
+
 
 def paper_to_cell(x: int, y: int) -> Cell:
     """Paper coordinates (1-based, x = row down, y = column right; Eq 2.1) to ``(row, col)``."""
