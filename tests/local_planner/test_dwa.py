@@ -47,15 +47,15 @@ def command_collides(
     moving: list[MovingObstacleEstimate],
     collision_m: float,
 ) -> bool:
-    cfg = planner.config
+    window = planner.config.window
     result = rollout(
         pose.x,
         pose.y,
         pose.theta,
         np.array([v]),
         np.array([w]),
-        cfg.rollout_step_s,
-        cfg.rollout_steps,
+        window.rollout_step_s,
+        window.rollout_steps,
         planner.clearance_field(grid),
         pack_moving(moving),
         collision_m,
@@ -99,7 +99,7 @@ def test_scores_of_the_chosen_trajectory_are_reported_per_term() -> None:
     result = planner.compute_velocity_command(
         Pose(0.5, 0.5, 0.78, 0.3, 0.0), open_grid(), [], (19.5, 19.5), nodes[1:]
     )
-    weights = planner.config.weights()
+    weights = planner.config.critics.weights()
     normalised = vars(result.normalised_scores)
     assert all(0.0 <= value <= 1.0 for value in normalised.values())
     assert result.total_score == pytest.approx(sum(weights[n] * normalised[n] for n in weights))
@@ -133,7 +133,7 @@ def test_closed_loop_crosses_an_open_map_corner_to_corner_without_touching_block
             pose, grid, [], heading_tracker.current_xy_m, cell_tracker.nodes_ahead()
         )
         assert result.admissible
-        pose = drive(pose, result.v_mps, result.w_rps, planner.config.control_period_s)
+        pose = drive(pose, result.v_mps, result.w_rps, planner.config.window.control_period_s)
         assert grid.is_free(grid.xy_to_cell(pose.x, pose.y))
         assert field_clearance_m(field, pose.x, pose.y) > limits.radius_m
         if math.hypot(pose.x - goal[0], pose.y - goal[1]) <= 0.5:

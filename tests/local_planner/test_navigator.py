@@ -169,6 +169,6 @@ def test_the_safety_margin_gives_way_in_one_cell_passages_and_the_speed_follows(
     grid = OccupancyGrid(np.zeros((10, 10), dtype=np.bool_), cell_size_m=0.5)
     nav = Navigator(grid, (9, 9), RobotLimits(radius_m=0.15), DWAConfig.improved())
     assert nav.config.safety_margin_m == pytest.approx(0.05)
-    assert nav.planner.config.safety_margin_m == pytest.approx(0.05)
+    assert nav.planner.config.collision.safety_margin_m == pytest.approx(0.05)
     paper = Navigator(grid_with_block(), (0, 9), RobotLimits(), DWAConfig.improved())
     assert paper.config.safety_margin_m == 0.1 and paper._speed_cap_mps is None
