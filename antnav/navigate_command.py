@@ -10,6 +10,7 @@ from typing import TYPE_CHECKING, Any
 
 import msgspec
 
+from antnav import human
 from antnav.errors import EXIT_NO_RESULT, EXIT_OK, CliError
 from common.arguments import non_negative_int
 
@@ -36,6 +37,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--json", action="store_true", help="one JSON object on stdout")
     parser.add_argument("--plot", help="write a PNG: map, paths, trajectory, obstacle routes")
     parser.add_argument("--animate", help="write a GIF of the run (about one frame per second)")
+    parser.add_argument(
+        "--no-progress",
+        action="store_true",
+        help="no progress bar while --animate draws (it shows only on a terminal anyway)",
+    )
 
 
 # --- scenarios -------------------------------------------------------------------
@@ -164,13 +170,37 @@ def run(args: argparse.Namespace) -> int:
     if args.plot:  # before printing, so a bad --plot path reports one error and nothing else
         write_plot(scenario, {args.planner: outcome}, args.plot, _title(scenario, outcome))
     if args.animate:
-        write_animation(scenario, outcome, args.animate)
+        write_animation(scenario, outcome, args.animate, show_progress=not args.no_progress)
     if args.json:
-        payload = finite_or_none(outcome.to_json_dict())
+        payload = finite_or_none(navigation_json(scenario, outcome))
         sys.stdout.write(msgspec.json.encode(payload).decode() + "\n")
     else:
         print_summary(scenario, outcome)
     return EXIT_OK if outcome.reached else EXIT_NO_RESULT
+
+
+def navigation_json(scenario: Scenario, outcome: Any) -> dict[str, object]:
+    """The outcome's JSON fields with the map frame beside the cells: ``start_xy_m``,
+    ``goal_xy_m``, ``global_path_xy_m``, ``followed_nodes_xy_m`` (cell centres, metres)."""
+    from sim.scenario import scenario_grid
+
+    grid = scenario_grid(scenario)
+    in_metres = {
+        "global_path": ("global_path_xy_m", outcome.global_path),
+        "followed_nodes": ("followed_nodes_xy_m", outcome.followed_nodes),
+    }
+    payload: dict[str, object] = {}
+    for key, value in outcome.to_json_dict().items():
+        payload[key] = value
+        if key == "seed":
+            payload["cell_size_m"] = grid.cell_size_m
+            payload["start_xy_m"] = outcome.trajectory[0][1:3] if outcome.trajectory else None
+            payload["goal"] = list(scenario.goal.cell)
+            payload["goal_xy_m"] = list(grid.cell_center_xy(scenario.goal.cell))
+        if key in in_metres:
+            metres_key, cells = in_metres[key]
+            payload[metres_key] = [list(xy) for xy in grid.cells_to_xy(cells)]
+    return payload
 
 
 def _title(scenario: Scenario, outcome: Any) -> str:
@@ -197,25 +227,45 @@ def write_plot(scenario: Scenario, runs: dict[str, Any], out: str | Path, title:
         raise CliError("bad_output", f"cannot write plot {out}: {reason}") from None
 
 
-def write_animation(scenario: Scenario, outcome: Any, out: str | Path) -> None:
+def write_animation(
+    scenario: Scenario, outcome: Any, out: str | Path, *, show_progress: bool = True
+) -> None:
+    """The GIF of a run; a progress bar on stderr while the frames are drawn, when stderr is a
+    terminal and ``show_progress``."""
+    from tqdm import tqdm
+
     from antnav.plotting import animate_navigation
     from sim.scenario import moving_obstacles, scenario_grid
 
     grid = scenario_grid(scenario)
-    try:
-        animate_navigation(
-            grid,
-            outcome,
-            moving_obstacles(scenario, grid),
-            out,
-            title=_title(scenario, outcome),
-            added_cells=[(a.time_s, a.cells) for a in scenario.added_cells],
-            detection_radius_m=scenario.detection_radius_m,
-            robot_radius_m=scenario.robot.radius_m,
-        )
-    except (OSError, ValueError) as err:
-        reason = " ".join(str(err).split())
-        raise CliError("bad_output", f"cannot write animation {out}: {reason}") from None
+    # disable=None: tqdm shows the bar only on a terminal, so piped stderr stays one line.
+    with tqdm(
+        desc=f"animating {Path(out).name}",
+        unit="frame",
+        file=sys.stderr,
+        disable=None if show_progress else True,
+        leave=False,
+    ) as bar:
+
+        def progress(done: int, total: int) -> None:
+            bar.total = total
+            bar.update(done - bar.n)
+
+        try:
+            animate_navigation(
+                grid,
+                outcome,
+                moving_obstacles(scenario, grid),
+                out,
+                title=_title(scenario, outcome),
+                added_cells=[(a.time_s, a.cells) for a in scenario.added_cells],
+                detection_radius_m=scenario.detection_radius_m,
+                robot_radius_m=scenario.robot.radius_m,
+                progress=progress,
+            )
+        except (OSError, ValueError) as err:
+            reason = " ".join(str(err).split())
+            raise CliError("bad_output", f"cannot write animation {out}: {reason}") from None
 
 
 def _number(value: float | None, unit: str, digits: int = 2) -> str:
@@ -223,7 +273,27 @@ def _number(value: float | None, unit: str, digits: int = 2) -> str:
 
 
 def print_summary(scenario: Scenario, outcome: Any) -> None:
+    from common.paths import path_length
+    from sim.scenario import scenario_grid
+
+    grid = scenario_grid(scenario)
+    goal = scenario.goal.cell
+    start_xy = outcome.trajectory[0][1:3] if outcome.trajectory else None
+    start_cell = grid.xy_to_cell(*start_xy) if start_xy else None
+    global_cells = path_length(outcome.global_path) if outcome.global_path else None
     print(f"scenario             {scenario.name} ({outcome.planner} DWA, seed {outcome.seed})")
+    print(
+        f"map                  {grid.rows} × {grid.cols} cells of "
+        f"{human.coordinate(grid.cell_size_m)} m, origin {human.point(grid.origin_xy_m)}"
+    )
+    if start_xy is not None and start_cell is not None:
+        print(f"start                {human.point(start_xy)}, cell {human.cell(start_cell)}")
+    print(f"goal                 {human.point(grid.cell_center_xy(goal))}, cell {human.cell(goal)}")
+    if global_cells is not None:
+        print(
+            f"global path          {human.metres(global_cells * grid.cell_size_m)} "
+            f"({global_cells:.2f} cells), {len(outcome.global_path)} cells"
+        )
     print(f"reached              {'yes' if outcome.reached else 'no'}")
     print(f"reason               {outcome.reason}")
     print(f"trajectory length    {_number(outcome.trajectory_length_m, 'm')}")

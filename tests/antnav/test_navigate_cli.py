@@ -242,3 +242,90 @@ def test_animate_writes_a_gif(tmp_path: Path) -> None:
         frames = gif.n_frames
     time_to_goal = json.loads(proc.stdout)["time_to_goal_s"]
     assert 2 <= frames <= min(120, math.ceil(time_to_goal) + 1)
+
+
+# --- metres in the map frame -----------------------------------------------------------
+
+
+def test_json_gives_the_paths_in_metres_beside_the_cells(improved_20x20) -> None:
+    _, out = improved_20x20
+    assert out["cell_size_m"] == 1.0
+    assert out["goal"] == [19, 19]
+    assert out["goal_xy_m"] == [19.5, 0.5]  # y up: row 19 is the bottom row
+    assert out["start_xy_m"] == out["trajectory"][0][1:3]
+    for cells in ("global_path", "followed_nodes"):
+        metres = f"{cells}_xy_m"
+        assert len(out[metres]) == len(out[cells])
+        for (row, col), (x, y) in zip(out[cells], out[metres], strict=True):
+            assert (x, y) == (col + 0.5, 20 - row - 0.5)
+
+
+def test_summary_names_start_and_goal_in_metres_then_cells(tmp_path: Path) -> None:
+    text = (
+        SMALL_SCENARIO.format(time_limit_s=30.0)
+        .replace("[map]\n", "[map]\ncell_size_m = 0.25\n")
+        .replace("size_m = 0.3", "size_m = 0.1")
+        .replace("speed_mps = 0.4", "speed_mps = 0.1")
+    )
+    proc = antnav("navigate", "--scenario", write(tmp_path, "quarter.toml", text))
+    assert proc.returncode == 0, proc.stderr
+    lines = {line[:21].strip(): line[21:] for line in proc.stdout.splitlines()}
+    assert lines["map"] == "4 × 8 cells of 0.25 m, origin (0, 0) m"
+    assert lines["start"] == "(0.125, 0.625) m, cell (1, 0)"
+    assert lines["goal"] == "(1.625, 0.625) m, cell (1, 6)"
+    assert lines["global path"].startswith("1.50 m (6.00 cells), 7 cells")
+
+
+# --- progress while animating -----------------------------------------------------------
+
+
+def run_on_a_terminal(*args: str, timeout: float = 300) -> tuple[int, str]:
+    """``antnav`` with stderr on a pseudo-terminal (100 columns); its exit status and what
+    reached the terminal."""
+    import fcntl
+    import os
+    import pty
+    import struct
+    import termios
+
+    controller, terminal = pty.openpty()
+    fcntl.ioctl(terminal, termios.TIOCSWINSZ, struct.pack("HHHH", 24, 100, 0, 0))
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "antnav.cli", *args],
+        cwd=REPO,
+        stdout=subprocess.DEVNULL,
+        stderr=terminal,
+    )
+    os.close(terminal)
+    seen = b""
+    while True:
+        try:
+            chunk = os.read(controller, 4096)
+        except OSError:  # the other end closed: the process is gone
+            break
+        if not chunk:
+            break
+        seen += chunk
+    os.close(controller)
+    return proc.wait(timeout=timeout), seen.decode(errors="replace")
+
+
+def test_animate_shows_progress_on_a_terminal(tmp_path: Path) -> None:
+    scenario = write(tmp_path, "small.toml", SMALL_SCENARIO.format(time_limit_s=30.0))
+    out = tmp_path / "run.gif"
+    status, terminal = run_on_a_terminal("navigate", "--scenario", scenario, "--animate", str(out))
+    assert status == 0, terminal
+    assert "animating run.gif" in terminal
+    assert "frame/s" in terminal or "frame]" in terminal
+    assert out.read_bytes()[:4] == b"GIF8"
+
+
+def test_animate_progress_is_off_with_no_progress_and_off_a_terminal(tmp_path: Path) -> None:
+    scenario = write(tmp_path, "small.toml", SMALL_SCENARIO.format(time_limit_s=30.0))
+    args = ("navigate", "--scenario", scenario, "--animate", str(tmp_path / "run.gif"))
+    status, terminal = run_on_a_terminal(*args, "--no-progress")
+    assert status == 0, terminal
+    assert "animating" not in terminal
+    piped = antnav(*args)
+    assert piped.returncode == 0, piped.stderr
+    assert piped.stderr == ""
