@@ -22,7 +22,8 @@ from common.recording import iter_recorded
 
 def plot_recording(recording: str | Path, out: str | Path, title: str | None = None) -> Path:
     """Draw the map, grey cells, the global path adopted first and last, the robot's
-    odometry trajectory and the moving obstacles' traces from ``recording``."""
+    odometry trajectory and the moving obstacles' traces from ``recording``, in the map
+    frame (metres), the start (first odometry) and the goal (end of the first path) marked."""
     grid_msg: MapMsg | None = None
     paths: list[GlobalPath] = []
     trajectory: list[list[float]] = []
