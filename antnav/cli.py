@@ -21,6 +21,7 @@ def build_parser() -> argparse.ArgumentParser:
         demo_command,
         dynamic_experiment,
         experiment_command,
+        goal_command,
         inspect_command,
         navigate_command,
         plan_command,
@@ -46,6 +47,7 @@ def build_parser() -> argparse.ArgumentParser:
         ("inspect", inspect_command, "summarise an MCAP recording (also a crashed one)"),
         ("replay", replay_command, "republish a recording onto Zenoh"),
         ("up", up_command, "start every service as its own process and run a mission"),
+        ("goal", goal_command, "send a running deployment a goal (or --cancel it)"),
     ):
         sub_parser = sub.add_parser(name, help=text, allow_abbrev=False)
         module.add_arguments(sub_parser)

@@ -73,8 +73,18 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     mode.add_argument("--realtime", action="store_true", help="advance with the wall clock")
     parser.add_argument("--record", help="MCAP file to record every topic to")
     parser.add_argument("--no-record", action="store_true", help="run without the recorder")
-    parser.add_argument(
-        "--until-done", action="store_true", help="stop everything once the mission ends (default)"
+    after = parser.add_mutually_exclusive_group()
+    after.add_argument(
+        "--keep-running",
+        action="store_true",
+        help="after the scenario's mission(s) keep every service up, waiting for goals "
+        "(antnav goal); Ctrl-C stops (default: stop once the missions ended)",
+    )
+    after.add_argument(
+        "--no-goal",
+        action="store_true",
+        help="do not drive to the scenario's goal at all: start the world and wait for goals "
+        "(implies --keep-running)",
     )
     parser.add_argument("--planner", choices=("traditional", "improved"), default="improved")
     parser.add_argument("--seed", type=int, help="planner seed (default: the scenario's)")
@@ -177,7 +187,8 @@ def service_arguments(args: argparse.Namespace, scenario: Path, record: Path | N
             "--scenario",
             str(scenario),
             *clock,
-            "--until-done",
+            *([] if _keeps_running(args) else ["--until-done"]),
+            *(["--no-scenario-goal"] if args.no_goal else []),
             "--missions",
             str(args.missions),
         ],
@@ -185,6 +196,10 @@ def service_arguments(args: argparse.Namespace, scenario: Path, record: Path | N
     if record is not None:
         service_args["recorder"] = ["--output", str(record)]
     return service_args
+
+
+def _keeps_running(args: argparse.Namespace) -> bool:
+    return bool(args.keep_running or args.no_goal)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -246,8 +261,12 @@ def run(args: argparse.Namespace) -> int:
                 _wait_outcome(
                     args, deployment, outcomes, latest, deadline - time.monotonic(), recording
                 )
-                for _ in range(args.missions)
+                for _ in range(0 if args.no_goal else args.missions)
             ]
+            if _keeps_running(args):
+                if missions:
+                    _print_result(args, _result(args, missions, record, recording, deployment, {}))
+                missions += _serve_goals(args, deployment, hub.bus.cli_args(), outcomes, latest)
         finally:
             exit_codes = _stop(deployment)
             for watcher in (status_sub, outcome_sub, simulators, planners):
@@ -255,8 +274,26 @@ def run(args: argparse.Namespace) -> int:
         recorder = deployment.services.get("recorder")
         if recorder is not None and exit_codes.get("recorder") not in (0, None):
             recording.note_failure(recorder, args.quiet)
+    if not missions:  # --no-goal, and no goal came
+        _say(args, "antnav up: stopped; no mission ran")
+        return EXIT_OK
+    result = _result(args, missions, record, recording, deployment, exit_codes)
+    _print_result(args, result)
+    if not result["reached"]:
+        return EXIT_NO_RESULT
+    return EXIT_RECORDING_FAILED if recording.error is not None else EXIT_OK
+
+
+def _result(
+    args: argparse.Namespace,
+    missions: list[MissionOutcome],
+    record: Path | None,
+    recording: RecordingState,
+    deployment: Deployment,
+    exit_codes: dict[str, int | None],
+) -> dict[str, object]:
     result = _outcome_dict(missions[-1])
-    if args.missions > 1:
+    if len(missions) > 1:
         result["missions"] = [_outcome_dict(outcome) for outcome in missions]
         result["reached"] = all(outcome.reached for outcome in missions)
         result["collisions"] = sum(outcome.collisions for outcome in missions)
@@ -265,13 +302,51 @@ def run(args: argparse.Namespace) -> int:
     result["recording_error"] = recording.error
     result["restarts"] = {n: s.restarts for n, s in deployment.services.items() if s.restarts}
     result["exit_codes"] = exit_codes
+    return result
+
+
+def _print_result(args: argparse.Namespace, result: dict[str, object]) -> None:
     if args.json:
         sys.stdout.write(msgspec.json.encode(result).decode() + "\n")
+        sys.stdout.flush()
     else:
         _print_summary(result)
-    if not result["reached"]:
-        return EXIT_NO_RESULT
-    return EXIT_RECORDING_FAILED if recording.error is not None else EXIT_OK
+
+
+def _serve_goals(
+    args: argparse.Namespace,
+    deployment: Deployment,
+    bus_args: list[str],
+    outcomes: queue.Queue[MissionOutcome],
+    latest: dict[str, NavigationStatus],
+) -> list[MissionOutcome]:
+    """--keep-running: say how to send goals, report each goal's outcome, until Ctrl-C
+    (or SIGTERM) or a service fails; the outcomes."""
+    from common.bus import install_signal_handlers
+
+    shutdown = install_signal_handlers()
+    print(
+        f"antnav up: waiting for goals; e.g. antnav goal {' '.join(bus_args)} --x 3.5 --y 2.5 "
+        "--wait   (Ctrl-C stops)",
+        file=sys.stderr,
+        flush=True,
+    )
+    served: list[MissionOutcome] = []
+    while not shutdown.is_set():
+        try:
+            outcome = outcomes.get(timeout=0.2)
+        except queue.Empty:
+            outcome = None
+        if outcome is None:
+            crashed = [s for s in deployment.crashed() if not _recording_failed(s)]
+            if crashed and not args.restart:
+                raise CliError("service_failed", _crash_message(crashed[0]), EXIT_NO_RESULT)
+            if crashed:
+                deployment.restart_crashed()
+            continue
+        served.append(outcome)
+        _say(args, f"antnav up: goal {outcome.goal_id}: {outcome.reason}")
+    return served
 
 
 def _secure_profile(args: argparse.Namespace, stack: contextlib.ExitStack) -> SecureProfile | None:
@@ -379,7 +454,7 @@ def _outcome_dict(outcome: MissionOutcome) -> dict[str, object]:
     fields = (
         "reached", "collisions", "min_clearance_m", "trajectory_length_m", "time_to_goal_s",
         "steps", "replans", "compute_ms_per_step", "samples_per_step", "reason",
-        "scenario", "planner", "seed",
+        "scenario", "planner", "seed", "goal_id", "reason_code",
     )  # fmt: skip
     return {name: getattr(outcome, name) for name in fields}
 

@@ -96,9 +96,40 @@ Algorithm = Literal["astar", "aco", "improved-aco", "improved-aco-paper"]
 PlanErrorCode = Literal[
     "bad_cell", "no_path", "bad_parameter", "bad_request", "too_large", "no_map"
 ]
-NavState = Literal["ready", "following", "braking", "replanning", "recovering", "reached", "stuck"]
+NavState = Literal[
+    "idle",
+    "ready",
+    "following",
+    "braking",
+    "replanning",
+    "recovering",
+    "reached",
+    "stuck",
+    "canceled",
+]
 """The navigator's statuses (``services.local_planner.navigator.NavStatus``), plus
-``ready``: the local planner holds its first plan and waits for the mission's tick 0."""
+``idle`` (no goal), ``ready`` (the local planner holds its first plan and waits for the
+mission's first tick) and ``canceled`` (the goal was canceled or preempted).  ``reached``,
+``stuck`` and ``canceled`` end a goal."""
+ReasonCode = Literal[
+    "",
+    "reached",
+    "stuck",
+    "no_path",
+    "planner_error",
+    "planner_unavailable",
+    "off_map",
+    "timeout",
+    "preempted",
+    "canceled",
+]
+"""Why a goal ended, for machines (``NavigationStatus.reason`` says it for humans):
+``no_path`` (the goal is blocked, off the map or walled in), ``planner_error`` (the global
+planner refused the request: too large, bad parameter), ``planner_unavailable`` (no global
+planner answered for the patience), ``stuck`` (no progress, replan limit), ``off_map``
+(the robot is not on the map), ``timeout`` (the goal's own time limit), ``preempted`` (a
+new goal replaced it), ``canceled``."""
+GoalId = Annotated[str, msgspec.Meta(min_length=1, max_length=128, pattern=r"^[^\x00-\x1f]+$")]
 ClockMode = Literal["lockstep", "realtime"]
 ServiceState = Literal["starting", "ready", "stopping"]
 
@@ -432,6 +463,47 @@ class NavigationStatus(msgspec.Struct, frozen=True, forbid_unknown_fields=True, 
     compute_ms: NonNegative | None = None
     samples: Count | None = None
     plan_request_id: Annotated[str, msgspec.Meta(max_length=128)] = ""
+    goal_id: Annotated[str, msgspec.Meta(max_length=128)] = ""
+    """The goal this status is about ("" when idle, or for the standing goal of an
+    in-process run)."""
+    reason_code: ReasonCode = ""
+    """Why the goal ended (in a ``reached``, ``stuck`` or ``canceled`` status), else ""."""
+
+
+class NavigationGoal(msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_only=True):
+    """Drive to ``(x, y)`` m in the map frame, like Nav2's NavigateToPose goal.
+
+    ``goal_id`` names the goal: the statuses and the outcome about it carry it, and a
+    goal with the id of the current one changes nothing (a sender may repeat it until
+    it sees a status).  A new id preempts the current goal.  ``theta_rad``: the heading
+    to turn to once there (None: any).  ``tolerance_m``: how close counts as reached
+    (None: the local planner's default).  ``time_limit_s``: simulated seconds after
+    which the goal ends ``stuck`` / ``timeout`` (None: no limit).
+    """
+
+    SCHEMA: ClassVar[str] = "antnav.NavigationGoal"
+    VERSION: ClassVar[int] = 1
+
+    stamp: Time
+    goal_id: GoalId
+    x: Finite
+    y: Finite
+    theta_rad: Finite | None = None
+    tolerance_m: Annotated[float, msgspec.Meta(gt=0.0, le=1.0e3)] | None = None
+    time_limit_s: Annotated[float, msgspec.Meta(gt=0.0, le=1.0e7)] | None = None
+
+    def __post_init__(self) -> None:
+        _require_pose(self.x, self.y, 0.0 if self.theta_rad is None else self.theta_rad)
+
+
+class GoalCancel(msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_only=True):
+    """Cancel goal ``goal_id`` ("" = whatever goal is current); the robot brakes."""
+
+    SCHEMA: ClassVar[str] = "antnav.GoalCancel"
+    VERSION: ClassVar[int] = 1
+
+    stamp: Time
+    goal_id: Annotated[str, msgspec.Meta(max_length=128)] = ""
 
 
 # --- simulation ----------------------------------------------------------------
@@ -501,6 +573,11 @@ class MissionOutcome(msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw
     scenario: ShortText = ""
     planner: ShortText = ""
     seed: Count = 0
+    goal_id: Annotated[str, msgspec.Meta(max_length=128)] = ""
+    """The goal this mission drove to."""
+    reason_code: ShortText = ""
+    """The local planner's reason code for the end (``ReasonCode``), or ``collision`` /
+    ``time_limit`` when the simulator ended it."""
 
 
 # --- services ------------------------------------------------------------------
@@ -533,6 +610,8 @@ MESSAGE_TYPES: tuple[type[msgspec.Struct], ...] = (
     VelocityCommand,
     LocalPlan,
     NavigationStatus,
+    NavigationGoal,
+    GoalCancel,
     ClockTick,
     ServiceStatus,
     GroundTruth,
@@ -746,6 +825,7 @@ __all__ = [
     "MIN_CELL_SIZE_M",
     "ClockTick",
     "GlobalPath",
+    "GoalCancel",
     "GroundTruth",
     "LocalPlan",
     "MapMsg",
@@ -753,11 +833,13 @@ __all__ = [
     "MessageError",
     "MissionOutcome",
     "MovingObstacle",
+    "NavigationGoal",
     "NavigationStatus",
     "Odometry",
     "PlanError",
     "PlanRequest",
     "PlanResultMsg",
+    "ReasonCode",
     "RobotState",
     "SensedObstaclesMsg",
     "ServiceStatus",

@@ -6,7 +6,8 @@ Every antnav key belongs to one of three traffic classes (:data:`TOPIC_CLASSES`)
 class         keys                                       congestion  priority          express
 ============  =========================================  ==========  ================  =======
 control       odom, cmd_vel, sensed, clock, nav_status,  drop        real_time         yes
-              plan queries (their replies follow)              (plan: interactive_high)
+              goal, goal/cancel, plan queries (their           (plan: interactive_high)
+              replies follow)
 state         map, map/updates, global_path, outcome     drop        data_high         no
 telemetry     status, local_plan, ground_truth, and      drop        data_low          no
               every key outside the layout (viz, ...)
@@ -88,6 +89,8 @@ TOPIC_CLASSES: dict[str, TrafficClass] = {
     "sensed": TrafficClass.CONTROL,
     "clock": TrafficClass.CONTROL,
     "nav_status": TrafficClass.CONTROL,
+    "goal": TrafficClass.CONTROL,
+    "goal_cancel": TrafficClass.CONTROL,
     "plan": TrafficClass.CONTROL,
     "map": TrafficClass.STATE,
     "map_updates": TrafficClass.STATE,

@@ -12,6 +12,8 @@ Layout (``{ns}`` = namespace, default ``antnav``; ``{robot}`` default ``robot``)
     {ns}/{robot}/cmd_vel       VelocityCommand
     {ns}/{robot}/local_plan    LocalPlan
     {ns}/{robot}/nav_status    NavigationStatus
+    {ns}/{robot}/goal          NavigationGoal    a goal to drive to (preempts the current one)
+    {ns}/{robot}/goal/cancel   GoalCancel
     {ns}/{robot}/ground_truth  GroundTruth
     {ns}/{robot}/outcome       MissionOutcome
     {ns}/status/{service}      ServiceStatus
@@ -35,11 +37,13 @@ import msgspec
 from common.messages import (
     ClockTick,
     GlobalPath,
+    GoalCancel,
     GroundTruth,
     LocalPlan,
     MapMsg,
     MapUpdate,
     MissionOutcome,
+    NavigationGoal,
     NavigationStatus,
     Odometry,
     PlanError,
@@ -77,6 +81,8 @@ ROBOT_TOPICS: dict[str, tuple[str, type[msgspec.Struct]]] = {
     "cmd_vel": ("cmd_vel", VelocityCommand),
     "local_plan": ("local_plan", LocalPlan),
     "nav_status": ("nav_status", NavigationStatus),
+    "goal": ("goal", NavigationGoal),
+    "goal_cancel": ("goal/cancel", GoalCancel),
     "ground_truth": ("ground_truth", GroundTruth),
     "outcome": ("outcome", MissionOutcome),
 }
@@ -196,6 +202,14 @@ class Topics:
     @property
     def local_plan(self) -> str:
         return self._robot("local_plan")
+
+    @property
+    def goal(self) -> str:
+        return self._robot("goal")
+
+    @property
+    def goal_cancel(self) -> str:
+        return self._robot("goal_cancel")
 
     @property
     def nav_status(self) -> str:

@@ -1,15 +1,19 @@
-"""`python -m services.local_planner --scenario FILE|NAME`: the DWA local planner on the bus.
+"""`python -m services.local_planner [--robot-config FILE.toml]`: the DWA local planner.
 
-Takes the goal, the robot's limits and the control period from the scenario
-(``--scenario``: a TOML file or a shipped scenario's name, as ``antnav
-navigate`` resolves it), gets the map from ``{ns}/map``, asks ``{ns}/plan`` for
-global plans and answers each ``Odometry`` of the simulator with a
-``VelocityCommand``, a ``LocalPlan`` and a ``NavigationStatus``
-(:mod:`services.local_planner.service`; the protocol's startup step 4 and tick
-loop).
+Waits for a map on ``{ns}/map`` and a goal on ``{ns}/{robot}/goal``
+(``antnav.NavigationGoal``; ``antnav goal`` sends one) and drives to it: asks
+``{ns}/plan`` for global plans and answers each ``Odometry`` with a
+``VelocityCommand``, a ``LocalPlan`` and a ``NavigationStatus`` naming the goal
+(:mod:`services.local_planner.service`).  A new goal preempts the current one;
+``{ns}/{robot}/goal/cancel`` cancels it.
+
+The robot's limits, footprint, sensor range and control period come from
+``--robot-config`` (:mod:`services.local_planner.robot_file`), or from a scenario's
+``[robot]`` table with ``--scenario`` (a TOML file or a shipped scenario's name; only its
+robot, sensor range, period and seed are used, never its goal), else the paper's robot.
 
 Exit status: 0 after SIGINT/SIGTERM, 1 if the bus cannot be joined, 2 for bad
-arguments or an unusable scenario (one line on stderr).
+arguments or an unusable robot file or scenario (one line on stderr).
 """
 
 from __future__ import annotations
@@ -33,10 +37,17 @@ def build_parser() -> argparse.ArgumentParser:
         description="Follow global plans with the DWA: odometry in, velocity commands out.",
         allow_abbrev=False,
     )
-    parser.add_argument(
+    robot = parser.add_mutually_exclusive_group()
+    robot.add_argument(
+        "--robot-config",
+        metavar="FILE.toml",
+        help="the robot's limits, footprint, sensor range and control period "
+        "(default: the paper's robot)",
+    )
+    robot.add_argument(
         "--scenario",
-        required=True,
-        help="scenario TOML file, or the name of a shipped one (e.g. paper-20x20-dynamic)",
+        help="take the robot from this scenario TOML file or shipped scenario "
+        "(e.g. paper-20x20-dynamic); goals still come from the bus",
     )
     parser.add_argument(
         "--planner",
@@ -51,7 +62,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="algorithm asked of the global planner (default %(default)s)",
     )
     parser.add_argument(
-        "--seed", type=non_negative_int, help="planning seed (default: the scenario's `seed`)"
+        "--seed", type=non_negative_int, help="planning seed (default: the scenario's, else 0)"
     )
     parser.add_argument(
         "--plan-timeout-s",
@@ -77,27 +88,43 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    from services.local_planner.robot_file import RobotFileError
     from services.local_planner.service import run
     from sim.scenario import ScenarioError
 
     return service_main(
         SERVICE, argv, build_parser(), _setup, lambda args, prepared: run(args, *prepared),
-        input_errors=(ScenarioError,),
+        input_errors=(ScenarioError, RobotFileError),
     )  # fmt: skip
 
 
 def _setup(args: argparse.Namespace) -> tuple[BusOptions, object]:
-    """Bus options and the planner settings from the scenario."""
+    """Bus options and the planner settings (no standing goal: goals come from the bus)."""
     from services.local_planner.core import LocalPlannerSettings
+    from services.local_planner.robot_file import RobotFile, load_robot_file
     from sim.shipped import load_named_scenario
 
     options = options_from_args(args)
-    settings = LocalPlannerSettings.from_scenario(
-        load_named_scenario(args.scenario),
-        args.planner,
+    if args.scenario is not None:
+        settings = LocalPlannerSettings.from_scenario(
+            load_named_scenario(args.scenario),
+            args.planner,
+            algorithm=args.global_algorithm,
+            seed=args.seed,
+            robot=options.robot,
+            standing_goal=False,
+        )
+        return options, settings
+    robot = load_robot_file(args.robot_config) if args.robot_config else RobotFile()
+    settings = LocalPlannerSettings(
+        goal=None,
+        limits=robot.limits(),
+        variant=args.planner,
         algorithm=args.global_algorithm,
-        seed=args.seed,
+        seed=args.seed or 0,
+        control_period_s=robot.control_period_s,
         robot=options.robot,
+        detection_radius_m=robot.detection_radius_m,
     )
     return options, settings
 

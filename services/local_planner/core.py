@@ -84,13 +84,16 @@ import msgspec
 from common.grid import Cell, OccupancyGrid
 from common.messages import (
     GlobalPath,
+    GoalCancel,
     LocalPlan,
     MapMsg,
+    NavigationGoal,
     NavigationStatus,
     Odometry,
     PlanError,
     PlanRequest,
     PlanResultMsg,
+    ReasonCode,
     SensedObstaclesMsg,
     Time,
     VelocityCommand,
@@ -104,6 +107,8 @@ from services.local_planner.navigator import NavCommand, Navigator
 
 Variant = Literal["traditional", "improved"]
 Phase = Literal["idle", "planning", "ready", "running", "done"]
+FINAL_STATES = frozenset({"reached", "stuck", "canceled"})
+"""Statuses that end a goal."""
 PlanReply = PlanResultMsg | GlobalPath | PlanError | None
 
 NO_PATH_REASON = "no path to the goal on the map with the sensed cells"
@@ -126,6 +131,55 @@ REPLAN_FAILED = "replan failed"
 SENSED_TICKS_KEPT = 64
 """Sensor readings kept for odometry not yet arrived (older ones are dropped)."""
 
+ENDED_GOALS_KEPT = 64
+"""Ids of ended goals remembered, so a sender repeating a goal does not start it again."""
+
+WAITING_FOR_A_GOAL = "waiting for a goal"
+
+
+@dataclass(frozen=True)
+class Goal:
+    """Where a mission drives to: a :class:`NavigationGoal`, or the standing goal of the
+    settings (a cell, id "")."""
+
+    goal_id: str
+    xy_m: tuple[float, float] | None = None
+    """The goal in metres in the map frame (None: the centre of ``cell``)."""
+    cell: Cell | None = None
+    theta_rad: float | None = None
+    tolerance_m: float | None = None
+    time_limit_s: float | None = None
+
+    @classmethod
+    def from_msg(cls, msg: NavigationGoal) -> Goal:
+        return cls(
+            goal_id=msg.goal_id,
+            xy_m=(msg.x, msg.y),
+            theta_rad=msg.theta_rad,
+            tolerance_m=msg.tolerance_m,
+            time_limit_s=msg.time_limit_s,
+        )
+
+    def cell_on(self, grid: OccupancyGrid) -> Cell:
+        """The goal's cell on ``grid`` (possibly off it)."""
+        if self.cell is not None:
+            return self.cell
+        assert self.xy_m is not None
+        return grid.xy_to_cell(*self.xy_m)
+
+    def describe(self) -> str:
+        where = (
+            f"({self.xy_m[0]:.2f}, {self.xy_m[1]:.2f}) m" if self.xy_m is not None
+            else f"cell {self.cell}"
+        )  # fmt: skip
+        return f"goal {self.goal_id} at {where}" if self.goal_id else f"the goal at {where}"
+
+
+def reason_code_for_plan_error(code: str) -> ReasonCode:
+    """The goal's reason code when plans keep failing with PlanError ``code``."""
+    return "no_path" if code in ("bad_cell", "no_path") else "planner_error"
+
+
 _REQUEST_ID = re.compile(r":m(\d+):p(\d+)$")
 
 
@@ -139,7 +193,10 @@ def parse_request_id(request_id: str) -> tuple[int, int] | None:
 class LocalPlannerSettings:
     """What the local planner needs beyond the messages: goal, robot, DWA, planning."""
 
-    goal: Cell
+    goal: Cell | None
+    """The standing goal (an in-process run, a replay of an old recording): a mission
+    starts on the first odometry without any NavigationGoal.  None: goals come from
+    :meth:`LocalPlannerCore.on_goal` only (the service)."""
     limits: RobotLimits
     variant: Variant = "improved"
     algorithm: str = "improved-aco"
@@ -158,13 +215,15 @@ class LocalPlannerSettings:
         algorithm: str = "improved-aco",
         seed: int | None = None,
         robot: str = "robot",
+        standing_goal: bool = True,
     ) -> LocalPlannerSettings:
-        """The settings ``navigate(scenario, variant, seed)`` uses."""
+        """The settings ``navigate(scenario, variant, seed)`` uses; with ``standing_goal``
+        False, without the scenario's goal (goals come from :meth:`LocalPlannerCore.on_goal`)."""
         from sim.scenario import Scenario
 
         assert isinstance(scenario, Scenario)
         return cls(
-            goal=tuple(scenario.goal.cell),  # type: ignore[arg-type]
+            goal=tuple(scenario.goal.cell) if standing_goal else None,  # type: ignore[arg-type]
             limits=scenario.robot,
             variant=variant,
             algorithm=algorithm,
@@ -244,6 +303,18 @@ class LocalPlannerCore:
         self._last_plan_error = ""
         self._permanent_failures = 0
         """Permanent plan failures since the mission began or last adopted a plan."""
+        self.goal: Goal | None = None
+        """The goal of the current (or last) mission."""
+        self._next_goal: Goal | None = None
+        """A goal received and not started yet (the next odometry starts it)."""
+        self._ended_goals: list[str] = []
+        self._goal_began_s = 0.0
+        self.latest_odometry: Odometry | None = None
+        """The newest odometry accepted (a goal arriving while idle starts from it)."""
+        self.goals_received = 0
+        self.goals_repeated = 0
+        self._goal_cell: Cell = (0, 0)
+        self._end_code: ReasonCode = "stuck"
 
     # --- inputs ------------------------------------------------------------------
 
@@ -265,8 +336,14 @@ class LocalPlannerCore:
         """Whether the reading of ``tick`` has arrived."""
         return tick in self._sensed
 
-    def reset(self, *, keep_sensed: bool = False) -> None:
-        """Forget the mission (the simulator went away); the next odometry starts a new one."""
+    def reset(self, *, keep_sensed: bool = False, keep_goal: bool = True) -> None:
+        """Forget the mission (the simulator went away, or restarted its world); the next
+        odometry starts a new one — for the same goal, unless it ended or ``keep_goal`` is
+        False."""
+        if keep_goal and self.phase in ("planning", "ready", "running") and self._next_goal is None:
+            self._next_goal = self.goal
+        if not keep_sensed:
+            self.latest_odometry = None
         self.phase = "idle"
         self.navigator = None
         self._pending = None
@@ -278,6 +355,83 @@ class LocalPlannerCore:
         if not keep_sensed:
             self._sensed.clear()
         self._clear_tick()
+
+    # --- goals -------------------------------------------------------------------------
+
+    def on_goal(self, msg: NavigationGoal) -> list[NavigationStatus]:
+        """A new goal: it preempts the current one (whose final ``canceled`` status, reason
+        code ``preempted``, is returned to publish now) and starts on the next odometry
+        (the service hands it :attr:`latest_odometry` at once).  A goal with the id of the
+        current, pending or a recently ended goal changes nothing (a repeat)."""
+        ids = {g.goal_id for g in (self.goal, self._next_goal) if g is not None and self._live(g)}
+        if msg.goal_id in ids or msg.goal_id in self._ended_goals:
+            self.goals_repeated += 1
+            return []
+        self.goals_received += 1
+        ended = self._abandon("preempted", f"preempted by goal {msg.goal_id}")
+        self._next_goal = Goal.from_msg(msg)
+        return ended
+
+    def on_cancel(self, msg: GoalCancel) -> list[NavigationStatus]:
+        """Cancel the current or pending goal (``goal_id`` "" = whichever there is)."""
+        wanted = msg.goal_id
+        pending = self._next_goal
+        if pending is not None and wanted in ("", pending.goal_id):
+            self._next_goal = None
+            self._remember_ended(pending.goal_id)
+            status = self._final_status_for(pending, "canceled", "canceled before it started")
+            return [status]
+        current = self.goal
+        if current is None or not self._live(current) or wanted not in ("", current.goal_id):
+            return [self._nothing_to_cancel(wanted)]
+        return self._abandon("canceled", "canceled")
+
+    def _nothing_to_cancel(self, goal_id: str) -> NavigationStatus:
+        """The answer to a cancel with nothing to cancel (so the sender hears back)."""
+        what = f"goal {goal_id} is not running" if goal_id else "no goal is running"
+        status = self._final_status_for(Goal(""), "idle", f"nothing to cancel: {what}", "")
+        return msgspec.structs.replace(status, goal_id=goal_id)
+
+    def _live(self, goal: Goal) -> bool:
+        return goal is self._next_goal or self.phase in ("planning", "ready", "running")
+
+    def _abandon(self, code: ReasonCode, reason: str) -> list[NavigationStatus]:
+        """End the current mission ``canceled`` (if one runs); the statuses to publish."""
+        if self.phase == "done":
+            self.reset(keep_sensed=True, keep_goal=False)
+        if self.phase == "idle" or self.goal is None:
+            return []
+        goal = self.goal
+        self._remember_ended(goal.goal_id)
+        status = self._final_status_for(goal, "canceled", reason, code)
+        self.reset(keep_sensed=True, keep_goal=False)
+        return [status]
+
+    def _final_status_for(
+        self, goal: Goal, state: str, reason: str, code: ReasonCode = "canceled"
+    ) -> NavigationStatus:
+        odom = self.latest_odometry
+        return NavigationStatus(
+            stamp=odom.stamp if odom is not None else Time.now(),
+            tick=odom.tick if odom is not None else 0,
+            status=state,  # type: ignore[arg-type]
+            reason=reason,
+            replans=self.navigator.replans if self.navigator is not None else 0,
+            distance_to_goal_m=self._distance_to_goal(odom) if odom is not None else 0.0,
+            plan_request_id=self._plan_id,
+            goal_id=goal.goal_id,
+            reason_code=code,
+        )
+
+    def _remember_ended(self, goal_id: str) -> None:
+        if goal_id:
+            self._ended_goals.append(goal_id)
+            del self._ended_goals[:-ENDED_GOALS_KEPT]
+
+    @property
+    def has_goal(self) -> bool:
+        """Whether a mission runs or a goal waits to start."""
+        return self._next_goal is not None or self.phase in ("planning", "ready", "running")
 
     def _clear_tick(self) -> None:
         self._odom = None
@@ -304,8 +458,9 @@ class LocalPlannerCore:
         if not self.accepts_odometry(msg):
             self.odometry_rejected += 1
             return OdometryDecision(None, None)
+        self.latest_odometry = msg
         if msg.tick == 0 and self.phase in ("planning", "running", "done"):
-            self.reset(keep_sensed=True)  # a new tick 0: a new mission
+            self.reset(keep_sensed=True)  # a new tick 0: a new world, the goal again
         if self.phase in ("idle", "planning"):
             return self._start_mission(msg)
         if self._last_tick is not None and msg.tick <= self._last_tick:
@@ -327,6 +482,15 @@ class LocalPlannerCore:
             if sensed_msg is not None
             else SensedObstacles(time_s=time_s, cells=[], moving=[])
         )
+        goal = self.goal
+        if (
+            goal is not None
+            and goal.time_limit_s is not None
+            and time_s - self._goal_began_s >= goal.time_limit_s - 1e-9
+        ):
+            self._command = self._velocity(msg, 0.0, 0.0)
+            self.end_mission(f"the goal's time limit of {goal.time_limit_s:g} s passed", "timeout")
+            return OdometryDecision(self._command, None)
         began = self._clock()
         nav = self.navigator.step(pose, time_s, sensed)
         self._compute_ms = 1000.0 * (self._clock() - began)
@@ -348,6 +512,13 @@ class LocalPlannerCore:
 
     def _start_mission(self, msg: Odometry) -> OdometryDecision:
         if self.phase == "idle":
+            goal = self._next_goal
+            if goal is None and self.settings.goal is not None:
+                goal = Goal("", cell=self.settings.goal)
+            if goal is None:
+                self._status_override = ("idle", WAITING_FOR_A_GOAL)
+                self._odom = msg
+                return OdometryDecision(None, None)
             if self.grid is None:
                 self._status_override = ("replanning", "waiting for the map")
                 self._odom = msg
@@ -355,8 +526,13 @@ class LocalPlannerCore:
             self.mission = self.mission + 1 if self.next_mission is None else self.next_mission
             self.next_mission = None
             self._requests = 0
+            self.goal, self._next_goal = goal, None
+            self._end_code = "stuck"
+            self._goal_began_s = msg.tick * self.settings.control_period_s
+            goal_cell = goal.cell_on(self.grid)
+            self._goal_cell = goal_cell
             self.navigator = Navigator(
-                self.grid, self.settings.goal, self.settings.limits, self._config,
+                self.grid, goal_cell, self.settings.limits, self._config,
                 self.settings.detection_radius_m,
             )  # fmt: skip
             self._plan_id = ""
@@ -364,6 +540,21 @@ class LocalPlannerCore:
             self._last_tick = None
             self._permanent_failures = 0
             self.phase = "planning"
+            self._first_odom, self._odom = msg, msg
+            if not self.grid.contains(goal_cell):
+                self.end_mission(
+                    f"{FIRST_PLAN_FAILED}: {goal.describe()} is off the map "
+                    f"({self.grid.rows}×{self.grid.cols} cells, map revision {self.map_revision})",
+                    "no_path",
+                )
+                return OdometryDecision(None, None)
+            if self.grid.blocked[goal_cell]:
+                self.end_mission(
+                    f"{FIRST_PLAN_FAILED}: {goal.describe()} is in blocked cell {goal_cell} "
+                    f"(map revision {self.map_revision})",
+                    "no_path",
+                )
+                return OdometryDecision(None, None)
         self._first_odom = msg  # plan from the newest pose
         self._odom = msg
         request = self.retry_first_plan()
@@ -372,7 +563,8 @@ class LocalPlannerCore:
             assert grid is not None
             self.end_mission(
                 f"{FIRST_PLAN_FAILED}: the robot at ({msg.x:.2f}, {msg.y:.2f}) m is off the "
-                f"map ({grid.rows}×{grid.cols} cells, map revision {self.map_revision})"
+                f"map ({grid.rows}×{grid.cols} cells, map revision {self.map_revision})",
+                "off_map",
             )
         return OdometryDecision(None, request)
 
@@ -396,7 +588,7 @@ class LocalPlannerCore:
             request_id=f"{self.settings.robot}:m{self.mission}:p{self._requests}",
             algorithm=self.settings.algorithm,  # type: ignore[arg-type]
             start=(int(start[0]), int(start[1])),
-            goal=(int(self.settings.goal[0]), int(self.settings.goal[1])),
+            goal=(int(self._goal_cell[0]), int(self._goal_cell[1])),
             seed=seed,
             extra_blocked=[(int(r), int(c)) for r, c in extra],
         )
@@ -421,7 +613,7 @@ class LocalPlannerCore:
         """The latest failed plan's error (``code: message``, or no answer), "" if none."""
         return self._last_plan_error
 
-    def end_mission(self, reason: str) -> None:
+    def end_mission(self, reason: str, code: ReasonCode = "stuck") -> None:
         """End the mission now, ``stuck`` with ``reason`` (nothing pending any more).
 
         What the service calls when a plan keeps failing for longer than it waits
@@ -433,6 +625,7 @@ class LocalPlannerCore:
         self._pending, self._pending_kind = None, None
         self._replan_wanted = False
         self._status_override = ("stuck", reason)
+        self._end_code = code
         self.phase = "done"
 
     def defer_replan(self) -> None:
@@ -495,10 +688,15 @@ class LocalPlannerCore:
             self._permanent_failures += 1
         if kind == "replan" and isinstance(reply, PlanError) and reply.code == "no_path":
             self._status_override = ("stuck", NO_PATH_REASON)  # navigate ends here too
+            self._end_code = "no_path"
             self.phase = "done"
         elif permanent and self._permanent_failures >= PERMANENT_ATTEMPTS:
+            assert isinstance(reply, PlanError)
             what = FIRST_PLAN_FAILED if kind == "first" else REPLAN_FAILED
-            self.end_mission(f"{what}: {self._plan_error} ({self._permanent_failures} attempts)")
+            self.end_mission(
+                f"{what}: {self._plan_error} ({self._permanent_failures} attempts)",
+                reason_code_for_plan_error(reply.code),
+            )
         return False
 
     # --- outputs -------------------------------------------------------------------------
@@ -513,10 +711,13 @@ class LocalPlannerCore:
         replans = self.navigator.replans if self.navigator is not None else 0
         if self._status_override is not None and self._status_override[0] == "stuck":
             status = self._status(odom, "stuck", self._status_override[1], replans, distance)
-            self.phase, self._final = "done", status
+            self._finish(status)
             if self._command is None:  # ended before its first plan: no tick to answer
                 return TickOutputs(status=status)
             return TickOutputs(self._command, self._local_plan(stamp, odom.tick), status)
+        if self.phase == "idle" and self._status_override is not None:
+            state, reason = self._status_override
+            return TickOutputs(status=self._status(odom, state, reason, replans, distance))
         if self.phase in ("idle", "planning"):
             reason = (
                 self._status_override[1]
@@ -549,8 +750,13 @@ class LocalPlannerCore:
             samples=nav.dwa.samples_evaluated if nav.dwa is not None else 0,
         )
         if nav.status in ("reached", "stuck"):
-            self.phase, self._final = "done", status
+            self._finish(status)
         return TickOutputs(self._command, self._local_plan(stamp, odom.tick), status)
+
+    def _finish(self, status: NavigationStatus) -> None:
+        self.phase, self._final = "done", status
+        if self.goal is not None:
+            self._remember_ended(self.goal.goal_id)
 
     def _status(
         self,
@@ -563,6 +769,12 @@ class LocalPlannerCore:
         compute_ms: float | None = None,
         samples: int | None = None,
     ) -> NavigationStatus:
+        code: ReasonCode = ""
+        if state == "reached":
+            code = "reached"
+        elif state == "stuck":
+            code = self._end_code
+        goal = self.goal if self.phase != "idle" else None
         return NavigationStatus(
             stamp=odom.stamp,
             tick=odom.tick,
@@ -573,6 +785,8 @@ class LocalPlannerCore:
             compute_ms=compute_ms,
             samples=samples,
             plan_request_id=self._plan_id,
+            goal_id=goal.goal_id if goal is not None else "",
+            reason_code=code,
         )
 
     def _local_plan(self, stamp: Time, tick: int) -> LocalPlan:
@@ -590,9 +804,10 @@ class LocalPlannerCore:
 
     def _distance_to_goal(self, odom: Odometry) -> float:
         grid = self.navigator.static_grid if self.navigator is not None else self.grid
-        if grid is None:
+        goal = self.goal if self.phase != "idle" else self._next_goal
+        if grid is None or goal is None:
             return 0.0
-        gx, gy = grid.cell_center_xy(self.settings.goal)
+        gx, gy = goal.xy_m if goal.xy_m is not None else grid.cell_center_xy(goal.cell_on(grid))
         distance = math.hypot(odom.x - gx, odom.y - gy)
         return distance if math.isfinite(distance) else 0.0
 

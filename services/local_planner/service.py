@@ -79,9 +79,11 @@ from common.bus import (
 )
 from common.messages import (
     ClockTick,
+    GoalCancel,
     LocalPlan,
     MapMsg,
     MessageError,
+    NavigationGoal,
     NavigationStatus,
     Odometry,
     PlanError,
@@ -207,6 +209,11 @@ class Inbox:
         """Whether an odometry that ``accept`` takes is queued."""
         with self._changed:
             return any(event.kind == "odom" and accept(event.item) for event in self._events)
+
+    def goal_queued(self) -> bool:
+        """Whether a goal or a cancel waits (it may end the mission being planned)."""
+        with self._changed:
+            return any(event.kind in ("goal", "cancel") for event in self._events)
 
     def wait_for_odometry(self, timeout_s: float) -> bool:
         """Whether an odometry is (or within ``timeout_s`` gets) queued."""
@@ -393,6 +400,21 @@ class LocalPlannerService:
                 counters=counters,
                 senders=self.simulator,
             ),
+            # Goals are the user's: from any session (under --secure, the ACL decides who).
+            TypedSubscriber(
+                session,
+                topics.goal,
+                NavigationGoal,
+                lambda m: self.inbox.put("goal", m),
+                counters=counters,
+            ),
+            TypedSubscriber(
+                session,
+                topics.goal_cancel,
+                GoalCancel,
+                lambda m: self.inbox.put("cancel", m),
+                counters=counters,
+            ),
         ]
 
     def _on_clock(self, msg: ClockTick) -> None:
@@ -409,8 +431,13 @@ class LocalPlannerService:
         self.inbox.put("simulator", alive)
 
     def status_counters(self) -> dict[str, int]:
-        rejected = {"odometry_off_the_map": self.core.odometry_rejected}
-        return {**self.counters.as_status_counters(), **self.stats, **rejected}
+        core = self.core
+        extra = {
+            "odometry_off_the_map": core.odometry_rejected,
+            "goals_received": core.goals_received,
+            "goals_repeated": core.goals_repeated,
+        }
+        return {**self.counters.as_status_counters(), **self.stats, **extra}
 
     def wait_for_map(self) -> bool:
         """Ask for the latched map until it answers (or a map is published); False on shutdown."""
@@ -469,6 +496,15 @@ class LocalPlannerService:
                 self._answered = None
                 self.inbox.clear_sensed()
                 self._reset_replan_backoff()
+        elif event.kind == "goal":
+            goal: NavigationGoal = event.item
+            ended = self.core.on_goal(goal)
+            self._publish_ended(ended)
+            if self.core.has_goal and self.core.phase == "idle":
+                log.info("goal %s: (%.2f, %.2f) m", goal.goal_id, goal.x, goal.y)
+                self._start_pending_goal()
+        elif event.kind == "cancel":
+            self._publish_ended(self.core.on_cancel(event.item))
         elif event.kind == "odom":
             if not self.core.accepts_odometry(event.item):  # off the map: not our robot
                 self.core.on_odometry(event.item)  # counts it, changes nothing
@@ -479,6 +515,20 @@ class LocalPlannerService:
                 self.stats["odometry_skipped"] += 1
                 return
             self.handle_odometry(event.item)
+
+    def _publish_ended(self, statuses: list[NavigationStatus]) -> None:
+        for status in statuses:
+            log.info("goal %s ended: %s", status.goal_id, status.reason)
+            self.nav_pub.publish(status)
+        if statuses:
+            self._reset_replan_backoff()
+
+    def _start_pending_goal(self) -> None:
+        """Start a goal that came while idle from the newest odometry (in lockstep the
+        simulator holds its clock while there is no goal, so that pose is current)."""
+        odom = self.core.latest_odometry
+        if odom is not None and self.simulator_alive.is_set():
+            self.handle_odometry(odom)
 
     @property
     def _answered_tick(self) -> int | None:
@@ -517,7 +567,9 @@ class LocalPlannerService:
         if self.core.mission != mission_before:
             self._reset_replan_backoff()  # a new mission starts with no back-off
             self.stats["missions"] += 1
-            log.info("mission %d: first plan from tick %d", self.core.mission, odom.tick)
+            goal = self.core.goal
+            log.info("mission %d (%s): first plan from tick %d", self.core.mission,
+                     goal.describe() if goal is not None else "?", odom.tick)  # fmt: skip
         request = decision.plan_request
         if request is not None and self.core.pending_is_replan and not self._replan_due():
             self.core.defer_replan()
@@ -567,10 +619,13 @@ class LocalPlannerService:
             if waited_s >= self.first_plan_patience_s:
                 self.core.end_mission(
                     f"{FIRST_PLAN_FAILED}: {self._last_failure} for {waited_s:.0f} s "
-                    f"({attempts} attempts)"
+                    f"({attempts} attempts)",
+                    "planner_unavailable",
                 )
                 return True
             self._publish(self.core.outputs())  # "first plan failed (…)" for whoever watches
+            if self.inbox.goal_queued():  # a new goal or a cancel decides (handled next)
+                return False
             pause_s = max(backoff_s, PERMANENT_RETRY_S) if _is_permanent(reply) else backoff_s
             pause_s = min(pause_s, self.first_plan_patience_s - waited_s)
             if self.shutdown.wait(pause_s) or not self.simulator_alive.is_set():
@@ -601,7 +656,8 @@ class LocalPlannerService:
         if failing_s >= self.replan_patience_s:
             self.core.end_mission(
                 f"{REPLAN_FAILED}: {self._last_failure} for {failing_s:.0f} s "
-                f"({self._replan_attempts} attempts)"
+                f"({self._replan_attempts} attempts)",
+                "planner_unavailable",
             )
             return
         self._replan_failed(permanent=_is_permanent(reply))
@@ -714,8 +770,8 @@ def run(args: argparse.Namespace, options: BusOptions, settings: LocalPlannerSet
             with declare_alive(session, topics, SERVICE):
                 state[0] = "ready"
                 log.info(
-                    "%s DWA to goal %s, %s plans (seed %d), ready %.2f s after start (%s)",
-                    settings.variant, settings.goal, settings.algorithm, settings.seed,
+                    "%s DWA, %s plans (seed %d), goals on %s, ready %.2f s after start (%s)",
+                    settings.variant, settings.algorithm, settings.seed, topics.goal,
                     time.perf_counter() - began, describe(options),
                 )  # fmt: skip
                 publish_status()

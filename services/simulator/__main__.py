@@ -59,6 +59,7 @@ from __future__ import annotations
 import argparse
 import logging
 import math
+import secrets
 import sys
 import threading
 import time
@@ -86,6 +87,7 @@ from common.messages import (
     ClockTick,
     GroundTruth,
     MissionOutcome,
+    NavigationGoal,
     NavigationStatus,
     Odometry,
     SensedObstaclesMsg,
@@ -108,6 +110,9 @@ STATUS_GRACE_S = 0.25
 FLUSH_S = 0.2
 """Pause before closing the session after the outcome, so it leaves the process."""
 WAITING_LOG_PERIOD_S = 5.0
+IDLE_REPEAT_S = 0.5
+"""While there is no goal, the current tick is published again this often (the world
+is paused: in both clock modes no tick passes without a goal)."""
 
 log = logging.getLogger("antnav.simulator")
 
@@ -157,8 +162,15 @@ def build_parser() -> argparse.ArgumentParser:
         type=positive_int,
         default=1,
         metavar="N",
-        help="run the scenario N times back to back, each a new mission from tick 0 "
-        "(default %(default)s; for soak runs)",
+        help="run the scenario N times back to back, each a new mission from tick 0 with the "
+        "scenario's goal (default %(default)s); with --no-scenario-goal: the number of goals "
+        "--until-done waits for",
+    )
+    parser.add_argument(
+        "--no-scenario-goal",
+        action="store_true",
+        help="do not send the scenario's goal: the world waits (its clock stopped) for goals "
+        "on {ns}/{robot}/goal (antnav goal)",
     )
     parser.add_argument(
         "--phase-seed",
@@ -178,6 +190,13 @@ class Mailbox:
 
     def __init__(self) -> None:
         self.changed = threading.Condition()
+        self.active_goal: NavigationGoal | None = None
+        """The goal of the mission running (statuses about other goals are not ours)."""
+        self.pending_goal: NavigationGoal | None = None
+        """A goal received that is not the active one: it ends the mission (preempts)."""
+        self._early_ready: NavigationStatus | None = None
+        """A ``ready`` for the pending goal that came before it became active."""
+        self._ended_goals: list[str] = []
         self.commands: dict[int, VelocityCommand] = {}
         self.statuses: dict[int, NavigationStatus] = {}
         """The latest non-``ready`` status of each tick."""
@@ -190,6 +209,9 @@ class Mailbox:
         self.planner_arrivals = 0
         """How many times the local planner's token appeared."""
         self.unrecorded: list[NavigationStatus] = []
+        self.acknowledged: set[int] = set()
+        """Ticks some status (idle, about any goal) answered since the mission began: the
+        local planner has their odometry."""
         self.current_tick = 0
         """The tick published last: nothing can answer a later one."""
 
@@ -199,12 +221,48 @@ class Mailbox:
                 IMPLAUSIBLE, f"{what} for tick {tick}, but the clock is at {self.current_tick}"
             )
 
-    def clear(self) -> None:
+    def activate(self, goal: NavigationGoal) -> None:
+        """The mission of ``goal`` begins: forget what answered the previous one."""
         with self.changed:
+            self.active_goal = goal
+            if self.pending_goal is not None and self.pending_goal.goal_id == goal.goal_id:
+                self.pending_goal = None
             self.commands.clear()
             self.statuses.clear()
             self.latest_command = self.latest_status = self.final_status = self.ready = None
             self.unrecorded.clear()
+            self.acknowledged.clear()
+            early, self._early_ready = self._early_ready, None
+            if early is not None and early.goal_id == goal.goal_id:
+                self.ready = early
+                self.ready_count += 1
+
+    def end_active(self) -> None:
+        with self.changed:
+            if self.active_goal is not None:
+                self._ended_goals.append(self.active_goal.goal_id)
+                del self._ended_goals[:-64]
+            self.active_goal = None
+
+    def on_goal(self, msg: NavigationGoal) -> None:
+        """A goal from the user (or antnav up): the next mission, preempting the current."""
+        with self.changed:
+            active = self.active_goal
+            if (active is not None and msg.goal_id == active.goal_id) or (
+                msg.goal_id in self._ended_goals
+            ):
+                return  # a repeat
+            self.pending_goal = msg
+            self.changed.notify_all()
+
+    def _ours(self, msg: NavigationStatus) -> bool:
+        active = self.active_goal
+        if active is not None and msg.goal_id == active.goal_id:
+            return True
+        pending = self.pending_goal
+        if pending is not None and msg.goal_id == pending.goal_id and msg.status == "ready":
+            self._early_ready = msg
+        return False
 
     def on_command(self, msg: VelocityCommand) -> None:
         self._require_published(msg.tick, "a command")
@@ -217,6 +275,11 @@ class Mailbox:
     def on_status(self, msg: NavigationStatus) -> None:
         self._require_published(msg.tick, "a navigation status")
         with self.changed:
+            if len(self.acknowledged) < 4096:
+                self.acknowledged.add(msg.tick)
+            if not self._ours(msg):  # idle, or about another goal
+                self.changed.notify_all()
+                return
             if msg.status == "ready":
                 self.ready = msg
                 self.ready_count += 1
@@ -290,6 +353,9 @@ class SimulatorService:
         self.clock_pub = Publisher(session, topics.clock, ClockTick, counters=counters)
         self.odom_pub = Publisher(session, topics.odom, Odometry, counters=counters)
         self.outcome_pub = Publisher(session, topics.outcome, MissionOutcome, counters=counters)
+        self.goal_pub = Publisher(session, topics.goal, NavigationGoal, counters=counters)
+        self._goal_ids = f"{secrets.token_hex(3)}"
+        """Makes this process's scenario goal ids its own (a restarted simulator's differ)."""
         # Commands and statuses only from the session holding the local planner's token.
         self.planners = TokenHolders(session, topics, LOCAL_PLANNER, self.mailbox.on_holders)
         self._subscribers = [
@@ -308,6 +374,10 @@ class SimulatorService:
                 self.mailbox.on_status,
                 counters=counters,
                 senders=self.planners,
+            ),
+            # Goals from anyone (antnav goal, antnav up): the local planner takes them too.
+            TypedSubscriber(
+                session, topics.goal, NavigationGoal, self.mailbox.on_goal, counters=counters
             ),
         ]
 
@@ -338,36 +408,94 @@ class SimulatorService:
                 last_log = time.monotonic()
         return False
 
-    def run_mission(self) -> MissionOutcome | None:
-        """One mission from the probe to the outcome (None if shut down first)."""
-        from sim.scenario import Scenario
+    def scenario_goal(self, number: int) -> NavigationGoal:
+        """The scenario's goal as the ``number``-th mission's NavigationGoal."""
+        from sim.scenario import Scenario, scenario_grid
 
-        assert isinstance(self.scenario, Scenario)
+        scenario = self.scenario
+        assert isinstance(scenario, Scenario)
+        x_m, y_m = scenario_grid(scenario).cell_center_xy(tuple(scenario.goal.cell))
+        return NavigationGoal(
+            stamp=Time.now(),
+            goal_id=f"{scenario.name[:100]}#{number}-{self._goal_ids}",
+            x=x_m,
+            y=y_m,
+        )
+
+    def run_mission(self, goal: NavigationGoal | None = None) -> MissionOutcome | None:
+        """One mission of the scenario from its start (a new world), to ``goal`` (default:
+        the scenario's), from the probe to the outcome (None if shut down first)."""
         if not self.wait_for_planner():
             return None
-        self.mailbox.clear()
-        self.answer_ms.clear()
-        core = self.core = SimulatorCore(self.scenario, self.mode)  # type: ignore[arg-type]
         self.stats["missions"] += 1
+        goal = goal or self.scenario_goal(self.stats["missions"])
+        core = self.core = SimulatorCore(self.scenario, self.mode)  # type: ignore[arg-type]
+        core.begin_mission(goal.goal_id)
+        return self._drive(core, goal, announce=True)
+
+    def serve_goal(self) -> MissionOutcome | None:
+        """Wait (the world paused) for a goal from outside, then drive to it from where the
+        robot is: one mission (None if shut down first)."""
+        if not self.wait_for_planner():
+            return None
+        core = self.core
+        if core is None:
+            core = self.core = SimulatorCore(self.scenario, self.mode)  # type: ignore[arg-type]
+        goal = self._idle_until_goal(core)
+        if goal is None:
+            return None
+        self.stats["missions"] += 1
+        core.begin_mission(goal.goal_id)
+        return self._drive(core, goal, announce=False)
+
+    def _idle_until_goal(self, core: SimulatorCore) -> NavigationGoal | None:
+        """Publish the current tick now and every :data:`IDLE_REPEAT_S` (the local planner
+        learns where the robot is) until a goal comes; None on shutdown."""
+        mailbox = self.mailbox
+        log.info("waiting for a goal on %s (tick %d)", self.topics.goal, core.tick)
+        published = -math.inf
+        while not self.shutdown.is_set():
+            with mailbox.changed:
+                if mailbox.pending_goal is not None:
+                    return mailbox.pending_goal
+            if time.perf_counter() - published >= IDLE_REPEAT_S:
+                self.publish_tick(core.current_messages())
+                published = time.perf_counter()
+            with mailbox.changed:
+                mailbox.changed.wait_for(lambda: mailbox.pending_goal is not None, timeout=0.1)
+        return None
+
+    def _drive(
+        self, core: SimulatorCore, goal: NavigationGoal, *, announce: bool
+    ) -> MissionOutcome | None:
+        """The mission to ``goal``: the probe handshake (announcing the goal first with
+        ``announce``), then the tick loop, then the outcome."""
+        seen = self.mailbox.ready_count
+        self.mailbox.activate(goal)
+        self.answer_ms.clear()
         began = time.perf_counter()
         probe = core.tick_messages()
-        if probe is None:  # a zero time limit: nothing to do
+        if probe is None:  # a zero time limit, or a collided world: nothing to do
             return self._finish(core)
-        ready = self._handshake(probe)
+        ready = self._handshake(probe, goal, seen, announce=announce)
         if self.shutdown.is_set():
             return None
+        if ready is None and self._preempted(core):
+            return self._finish(core)
         if ready is not None and ready.status in FINAL_STATUSES:
             core.end_before_start(ready)
             outcome = self._finish(core)
             log.warning("mission ended before its first step: %s", outcome.reason)
             return outcome
         if ready is not None:
-            core.set_initial_heading(ready.initial_heading_rad)
-            heading = ready.initial_heading_rad
+            heading = ready.initial_heading_rad if announce and core.can_set_heading else None
+            if heading is not None:
+                core.set_initial_heading(heading)
             log.info(
-                "local planner ready after %.2f s; start heading %s",
+                "local planner ready for goal %s after %.2f s; start heading %s",
+                goal.goal_id,
                 time.perf_counter() - began,
-                "the scenario's" if heading is None else f"{math.degrees(heading):.1f}°",
+                "the robot's" if heading is None else f"{math.degrees(heading):.1f}°",
             )
         else:
             log.warning("no ready status within %g s: starting anyway", self.first_deadline_s)
@@ -400,6 +528,7 @@ class SimulatorService:
         self.truth_pub.publish(core.ground_truth())
         outcome = core.outcome()
         self.outcome_pub.publish(outcome)
+        self.mailbox.end_active()
         return outcome
 
     def _wait(
@@ -423,24 +552,55 @@ class SimulatorService:
                 return bool(predicate())
         return False
 
-    def _handshake(self, probe: TickMessages) -> NavigationStatus | None:
-        """Publish the probe tick and wait for the local planner's ``ready``, or a final
-        status of the probe tick (its first plan failed: the mission ends); None when
-        neither came within ``--first-deadline-s``."""
+    def _handshake(
+        self, probe: TickMessages, goal: NavigationGoal, seen: int, *, announce: bool
+    ) -> NavigationStatus | None:
+        """Until the local planner is ``ready`` for ``goal`` (its first plan), or sends a
+        final status about it for the probe tick (the first plan failed: the mission
+        ends); None when neither came within ``--first-deadline-s``.
+
+        A ``ready`` already in (the local planner started the goal from the odometry it
+        had) needs no probe.  Otherwise the probe tick is published; with ``announce``
+        the goal follows once a status shows the local planner has that odometry (so it
+        plans from this world, not from a stale pose).  A local planner that arrives
+        meanwhile (restarted) gets the probe and the goal again.
+        """
         mailbox = self.mailbox
-        seen = mailbox.ready_count
         tick = probe.odometry.tick
 
         def final() -> NavigationStatus | None:
             status = mailbox.statuses.get(tick)
             return status if status is not None and status.status in FINAL_STATUSES else None
 
-        self.publish_tick(probe)
-        if self._wait(
-            lambda: mailbox.ready_count > seen or final() is not None, self.first_deadline_s
-        ):
+        def ready_or_final() -> bool:
+            return mailbox.ready_count > seen or final() is not None
+
+        arrivals = mailbox.planner_arrivals
+        while not self.shutdown.is_set():
             with mailbox.changed:
-                return mailbox.ready if mailbox.ready_count > seen else final()
+                if ready_or_final():
+                    return mailbox.ready if mailbox.ready_count > seen else final()
+            self.publish_tick(probe)
+            if announce:
+                self._wait(lambda: tick in mailbox.acknowledged, self.first_deadline_s)
+                if mailbox.pending_goal is not None:
+                    return None  # someone else's goal came first: it replaces ours
+                self.goal_pub.publish(goal)
+            elif arrivals != mailbox.planner_arrivals:
+                self.goal_pub.publish(goal)  # a restarted local planner lost it
+            self._wait(
+                lambda seen_arrivals=arrivals: (
+                    ready_or_final() or mailbox.planner_arrivals != seen_arrivals
+                ),
+                self.first_deadline_s,
+            )
+            if mailbox.planner_arrivals != arrivals and not ready_or_final():
+                arrivals = mailbox.planner_arrivals
+                continue
+            with mailbox.changed:
+                if mailbox.ready_count > seen:
+                    return mailbox.ready
+                return final()
         return None
 
     def _lockstep(self, core: SimulatorCore) -> None:
@@ -457,6 +617,8 @@ class SimulatorService:
 
         absent = False  # the local planner's absence is logged once per absence
         while not self.shutdown.is_set():
+            if self._preempted(core):
+                return
             msgs = core.tick_messages()
             if msgs is None:
                 return
@@ -469,12 +631,14 @@ class SimulatorService:
                 status = mailbox.statuses.get(k)
                 if status is not None and status.status in FINAL_STATUSES:
                     return True
+                if mailbox.final_status is not None:  # ended at another tick (canceled)
+                    return True
                 return k in mailbox.commands and status is not None
 
             def answered_or_ready(k: int = tick) -> bool:
                 return (
                     answered(k) or k in mailbox.commands or planner_restarted()
-                    or gone_while_moving()
+                    or gone_while_moving() or mailbox.pending_goal is not None
                 )  # fmt: skip
 
             while True:
@@ -482,12 +646,17 @@ class SimulatorService:
                 if answered() or self.shutdown.is_set():
                     break
                 if planner_restarted():  # a restarted local planner needs this tick again
+                    arrived = mailbox.planner_arrivals > seen["arrivals"]
                     seen.update(ready=mailbox.ready_count, arrivals=mailbox.planner_arrivals)
                     self.stats["resent_ticks"] += 1
                     absent = False
                     log.info("local planner back: tick %d sent again", tick)
                     self.publish_tick(msgs)
+                    if arrived:
+                        self._announce_again()
                     continue
+                if mailbox.pending_goal is not None:
+                    break
                 if tick in mailbox.commands:  # the command is in; its status is due
                     # on the wall clock: a planner killed between the two never sends it
                     self._wait(answered, STATUS_GRACE_S, while_alive=False)
@@ -500,6 +669,10 @@ class SimulatorService:
                 command = mailbox.commands.get(tick)
                 status = mailbox.statuses.get(tick)
                 planner_alive = mailbox.planner_alive
+                final = mailbox.final_status
+            if final is not None and (status is None or status.status not in FINAL_STATUSES):
+                core.end_on(final)
+                return
             if not planner_alive and command is None:
                 self.stats["ticks_without_planner"] += 1
                 if not absent:
@@ -517,7 +690,13 @@ class SimulatorService:
     def _realtime(self, core: SimulatorCore) -> None:
         period_s = core.control_period_s / self.speed
         next_tick_at = time.perf_counter()
+        arrivals = self.mailbox.planner_arrivals
         while not self.shutdown.is_set():
+            if self._preempted(core):
+                return
+            if self.mailbox.planner_arrivals != arrivals:
+                arrivals = self.mailbox.planner_arrivals
+                self._announce_again()
             msgs = core.tick_messages()
             if msgs is None:
                 return
@@ -542,12 +721,28 @@ class SimulatorService:
                 return
             self.mailbox.forget_below(core.tick)
 
+    def _preempted(self, core: SimulatorCore) -> bool:
+        """Whether a new goal came: it ends this mission (the next one drives to it)."""
+        pending = self.mailbox.pending_goal
+        if pending is None:
+            return False
+        core.end(f"preempted by goal {pending.goal_id}", "preempted")
+        return True
+
+    def _announce_again(self) -> None:
+        """Send the active goal again: a local planner that restarted does not know it."""
+        goal = self.mailbox.active_goal
+        if goal is not None:
+            log.info("goal %s sent again to the restarted local planner", goal.goal_id)
+            self.goal_pub.publish(goal)
+
     def close(self) -> None:
         self.planners.undeclare()
         for subscriber in self._subscribers:
             subscriber.undeclare()
         for publisher in (
             self.sensed_pub, self.truth_pub, self.clock_pub, self.odom_pub, self.outcome_pub,
+            self.goal_pub,
         ):  # fmt: skip
             publisher.undeclare()
 
@@ -590,19 +785,8 @@ def run(args: argparse.Namespace, options: BusOptions, scenario: object) -> int:
                 log.info(
                     "%s, %s (%s)", getattr(scenario, "name", "?"), service.mode, describe(options)
                 )
-                for number in range(1, args.missions + 1):
-                    outcome = service.run_mission()
-                    if outcome is None:
-                        break
-                    log.info(
-                        "outcome %d/%d: reached %s, %s, %d steps, %.2f m",
-                        number, args.missions, outcome.reached, outcome.reason, outcome.steps,
-                        outcome.trajectory_length_m,
-                    )  # fmt: skip
-                if not args.until_done:
-                    while not shutdown.wait(STATUS_PERIOD_S):
-                        pass
-                elif outcome is not None:
+                outcome = serve_missions(service, args)
+                if args.until_done and outcome is not None:
                     time.sleep(FLUSH_S)
         finally:
             # The last word, with the final counters, after the periodic reporter has
@@ -617,6 +801,37 @@ def run(args: argparse.Namespace, options: BusOptions, scenario: object) -> int:
             service.close()
             status_pub.undeclare()
     return 0
+
+
+def serve_missions(service: SimulatorService, args: argparse.Namespace) -> MissionOutcome | None:
+    """The scenario's missions (``--missions``, each from its start with its goal, unless
+    ``--no-scenario-goal``), then goals from outside in the same world, until
+    ``--until-done`` is satisfied or shutdown; the last outcome."""
+    scenario_runs = outcomes = 0
+    outcome: MissionOutcome | None = None
+    while not service.shutdown.is_set():
+        if args.until_done and (
+            outcomes >= args.missions if args.no_scenario_goal else scenario_runs >= args.missions
+        ):
+            break
+        if (
+            service.mailbox.pending_goal is None
+            and not args.no_scenario_goal
+            and scenario_runs < args.missions
+        ):
+            scenario_runs += 1
+            outcome = service.run_mission()
+        else:
+            outcome = service.serve_goal()
+        if outcome is None:
+            break
+        outcomes += 1
+        log.info(
+            "outcome %d (goal %s): reached %s, %s, %d steps, %.2f m",
+            outcomes, outcome.goal_id, outcome.reached, outcome.reason, outcome.steps,
+            outcome.trajectory_length_m,
+        )  # fmt: skip
+    return outcome
 
 
 def main(argv: Sequence[str] | None = None) -> int:

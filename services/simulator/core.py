@@ -47,8 +47,8 @@ from common.obstacles import MovingObstacleEstimate
 from sim.scenario import Scenario, build_world
 from sim.world import World
 
-FINAL_STATUSES = frozenset({"reached", "stuck"})
-"""Local planner statuses that end the mission."""
+FINAL_STATUSES = frozenset({"reached", "stuck", "canceled"})
+"""Local planner statuses that end the mission (a goal)."""
 
 _TIME_EPS_S = 1e-9
 """The time-limit tolerance ``navigate`` uses."""
@@ -97,9 +97,47 @@ class SimulatorCore:
     _counted_ticks: set[int] = field(init=False, default_factory=set)
     _last_status_tick: int = field(init=False, default=-1)
     _applied_command_tick: int | None = field(init=False, default=None)
+    goal_id: str = field(init=False, default="")
+    """The goal of the current mission."""
+    reason_code: str = field(init=False, default="")
+    world_steps: int = field(init=False, default=0)
+    """Steps of the world over all its missions (``steps`` counts this mission's)."""
+    _mission_began_s: float = field(init=False, default=0.0)
 
     def __post_init__(self) -> None:
         self.world = build_world(self.scenario)
+        self._mission_began_s = self.world.time_s
+
+    def begin_mission(self, goal_id: str) -> None:
+        """A new mission (goal) in the same world, from where the robot is now: the
+        outcome's figures start again, the clock and the world go on.  The world's first
+        mission keeps what the probe tick recorded."""
+        self.goal_id = goal_id
+        if self.world_steps == 0 and self.steps == 0 and not self.done:
+            return
+        self.done = self.reached = False
+        self.reason = self.reason_code = ""
+        self.steps = self.missed_ticks = self.replans = 0
+        self._compute_ms, self._samples = 0.0, 0
+        self._counted_ticks.clear()
+        self._last_status_tick = -1
+        self._trajectory.clear()
+        self._recorded_tick = None
+        self._mission_began_s = self.world.time_s
+        self.world.path_length_m = 0.0
+        self.world.min_clearance_m = self.world.clearance_now_m()
+        if self.world.collided:
+            self.done, self.reason, self.reason_code = True, "collision", "collision"
+
+    @property
+    def can_set_heading(self) -> bool:
+        """Whether the robot may still be given its start heading (the world never stepped)."""
+        return self.world_steps == 0 and not self.done
+
+    def end(self, reason: str, code: str) -> None:
+        """End the mission now (e.g. a new goal preempted it)."""
+        if not self.done:
+            self.done, self.reason, self.reason_code = True, reason, code
 
     # --- the clock -----------------------------------------------------------
 
@@ -126,7 +164,7 @@ class SimulatorCore:
     def set_initial_heading(self, theta_rad: float | None) -> None:
         """Rebuild the world with this start heading (None: the scenario's); only before tick 0
         is stepped.  What ``navigate`` does with the improved DWA's Eq 4.4 heading."""
-        if self.steps or self.done:
+        if not self.can_set_heading:
             raise RuntimeError("the start heading can only change before the first step")
         self.initial_heading_rad = theta_rad
         self.world = build_world(self.scenario, theta_rad=theta_rad)
@@ -135,8 +173,9 @@ class SimulatorCore:
         self._check_time_limit()
 
     def _check_time_limit(self) -> bool:
-        if not self.done and self.world.time_s >= self.scenario.time_limit_s - _TIME_EPS_S:
-            self.done, self.reason = True, "time limit"
+        elapsed_s = self.world.time_s - self._mission_began_s
+        if not self.done and elapsed_s >= self.scenario.time_limit_s - _TIME_EPS_S:
+            self.done, self.reason, self.reason_code = True, "time limit", "time_limit"
         return self.done
 
     # --- messages ----------------------------------------------------------------
@@ -154,6 +193,13 @@ class SimulatorCore:
         if self._recorded_tick != k:
             self._trajectory.append([world.time_s, pose.x, pose.y, pose.theta, pose.v, pose.w])
             self._recorded_tick = k
+        return self.current_messages()
+
+    def current_messages(self) -> TickMessages:
+        """The current tick's messages, also between missions (the world paused while
+        there is no goal); records nothing."""
+        world, k = self.world, self.tick
+        pose = world.pose
         stamp = Time.from_seconds(world.time_s)
         return TickMessages(
             sensed=sensed_to_msg(world.sense(), k),
@@ -254,21 +300,30 @@ class SimulatorCore:
         self.record_status(status)
         return self._final(status)
 
+    def end_on(self, status: NavigationStatus) -> bool:
+        """End the mission on a final status of any tick (a goal canceled between ticks)."""
+        if self.done:
+            return True
+        self.record_status(status)
+        return self._final(status)
+
     def _final(self, status: NavigationStatus) -> bool:
         if status.status not in FINAL_STATUSES:
             return False
         self.done = True
+        self.reason_code = status.reason_code or status.status
         if status.status == "reached":
             self.reached, self.reason = True, "goal reached"
         else:
-            self.reason = status.reason or "stuck"
+            self.reason = status.reason or status.status
         return True
 
     def _after_step(self) -> bool:
         self.steps += 1
+        self.world_steps += 1
         self.tick += 1
         if self.world.collided:
-            self.done, self.reason = True, "collision"
+            self.done, self.reason, self.reason_code = True, "collision", "collision"
         return self._check_time_limit()
 
     # --- the outcome -----------------------------------------------------------------
@@ -298,7 +353,7 @@ class SimulatorCore:
             collisions=1 if world.collided else 0,
             min_clearance_m=clearance if math.isfinite(clearance) else None,
             trajectory_length_m=world.path_length_m,
-            time_to_goal_s=world.time_s if self.reached else None,
+            time_to_goal_s=world.time_s - self._mission_began_s if self.reached else None,
             steps=self.steps,
             replans=self.replans,
             compute_ms_per_step=self._compute_ms / self.decisions,
@@ -307,6 +362,8 @@ class SimulatorCore:
             scenario=self.scenario.name[-256:],
             planner=self.planner,
             seed=self.scenario.seed if self.seed is None else self.seed,
+            goal_id=self.goal_id,
+            reason_code=self.reason_code,
         )
 
 

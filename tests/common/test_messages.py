@@ -24,6 +24,7 @@ from common.messages import (
     Algorithm,
     ClockTick,
     GlobalPath,
+    GoalCancel,
     GroundTruth,
     LocalPlan,
     MapMsg,
@@ -31,6 +32,7 @@ from common.messages import (
     MessageError,
     MissionOutcome,
     MovingObstacle,
+    NavigationGoal,
     NavigationStatus,
     NavState,
     Odometry,
@@ -104,7 +106,12 @@ SAMPLES: dict[type[msgspec.Struct], msgspec.Struct] = {
         reason="path blocked",
         replans=1,
         distance_to_goal_m=4.2,
+        goal_id="dock-3",
     ),
+    NavigationGoal: NavigationGoal(
+        stamp=T0, goal_id="dock-3", x=12.5, y=-3.25, theta_rad=1.5, tolerance_m=0.2
+    ),
+    GoalCancel: GoalCancel(stamp=T0, goal_id="dock-3"),
     ClockTick: ClockTick(stamp=T0, tick=125, mode="lockstep"),
     ServiceStatus: ServiceStatus(
         stamp=Time.now(), service="map_server", state="ready", counters={"published:x": 3}
@@ -206,7 +213,7 @@ def test_literal_types_match_the_cores_they_describe() -> None:
     from services.local_planner.navigator import NavStatus
 
     assert get_args(Algorithm) == ALGORITHMS
-    assert set(get_args(NavState)) == set(get_args(NavStatus)) | {"ready"}
+    assert set(get_args(NavState)) == set(get_args(NavStatus)) | {"idle", "ready", "canceled"}
 
 
 @pytest.mark.parametrize(
