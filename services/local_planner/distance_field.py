@@ -23,8 +23,8 @@ How the list is built (once per grid, cached by the planner):
    every blocked b with gap(c, b) ≤ min(U_c, horizon) therefore makes
    min(listed distances, horizon) = min(true clearance, horizon) exactly.
 
-The query itself (:func:`services.local_planner.rollout.static_clearance_m`)
-lives beside the rollout kernel that inlines it: numba's on-disk cache only
+The query itself (:func:`services.local_planner.kernels.static_clearance_m`)
+lives beside the rollout kernels that inline it: numba's on-disk cache only
 notices edits to the file of the cached function, so every kernel the rollout
 calls is kept in that one file.
 

@@ -10,13 +10,13 @@ import pytest
 from common.grid import OccupancyGrid
 from common.obstacles import SensedObstacles
 from common.robot import Pose, RobotLimits
-from services.local_planner.config import DWAConfig
-from services.local_planner.navigator import (
-    MAX_STALLS,
-    PROGRESS_WINDOW_S,
-    RECOVERY_DISTANCE_M,
-    Navigator,
-)
+from services.local_planner.config import DWAConfig, NavigatorConfig
+from services.local_planner.navigator import Navigator
+
+DEFAULTS = NavigatorConfig()
+MAX_STALLS = DEFAULTS.progress.max_stalls
+PROGRESS_WINDOW_S = DEFAULTS.progress.window_s
+RECOVERY_DISTANCE_M = DEFAULTS.recovery.distance_m
 
 NOTHING = SensedObstacles(time_s=0.0, cells=[], moving=[])
 
@@ -91,15 +91,15 @@ def test_a_recovery_cut_short_by_a_moving_obstacle_leaves_the_next_one_its_turn(
     nav.step(wedged, PROGRESS_WINDOW_S, NOTHING)
     nav.set_global_path(nav.global_path, PROGRESS_WINDOW_S, wedged)
     pose, t = wedged, PROGRESS_WINDOW_S
-    while nav._recovery_from_xy is None:  # turn until the back-off starts
+    while nav.recovery.from_xy is None:  # turn until the back-off starts
         command = nav.step(pose, t, NOTHING)
         pose, t = _drive(pose, command.v_mps, command.w_rps, 0.1), t + 0.1
     far = MovingObstacleEstimate(0, 9.0, 1.0, 0.0, 0.1, "disc", 0.2)
     nav.step(pose, t, SensedObstacles(time_s=t, cells=[], moving=[far]))
-    assert nav._recovery_heading_rad is None and nav._recovery_from_xy is None
+    assert not nav.recovery.active and nav.recovery.from_xy is None
     wedged_again = Pose(4.9, 6.02, 0.68, 0.0, 0.0)  # back at the corner, facing past it
-    nav._stall_xy = None
-    nav._progress = None
+    nav.progress.stall_xy = None
+    nav.progress.anchor_xy = None
     nav.step(wedged_again, t, NOTHING)
     nav.step(wedged_again, t + PROGRESS_WINDOW_S, NOTHING)
     nav.set_global_path(nav.global_path, t + PROGRESS_WINDOW_S, wedged_again)
@@ -168,7 +168,7 @@ def test_the_safety_margin_gives_way_in_one_cell_passages_and_the_speed_follows(
     assert margin_speed_limit_mps(0.05, 0.1) == pytest.approx(0.5)
     grid = OccupancyGrid(np.zeros((10, 10), dtype=np.bool_), cell_size_m=0.5)
     nav = Navigator(grid, (9, 9), RobotLimits(radius_m=0.15), DWAConfig.improved())
-    assert nav.config.safety_margin_m == pytest.approx(0.05)
+    assert nav.config.collision.safety_margin_m == pytest.approx(0.05)
     assert nav.planner.config.collision.safety_margin_m == pytest.approx(0.05)
     paper = Navigator(grid_with_block(), (0, 9), RobotLimits(), DWAConfig.improved())
-    assert paper.config.safety_margin_m == 0.1 and paper._speed_cap_mps is None
+    assert paper.config.collision.safety_margin_m == 0.1 and paper.speed_caps.cap_mps is None

@@ -1,0 +1,283 @@
+"""The numba kernels of the local planner's hot path: clearance queries, rollout, braking plans.
+
+Every jitted function that another inlines lives in this one file: numba's
+on-disk cache (``cache=True``) only notices edits to the file of the cached
+function, so a kernel and the helpers it inlines must change together.  The
+Python API around them (argument packing, result types) is
+:mod:`services.local_planner.rollout`; the plain-Python twins that tests
+compare them with are :mod:`services.local_planner.rollout_reference`.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+STRAIGHT_YAW_RATE_RPS = 1e-9
+"""Below this |w| a rollout step is a straight line."""
+
+MOVING_SHAPE_DISC = 0.0
+MOVING_SHAPE_SQUARE = 1.0
+MOVING_COLUMNS = 7
+"""Packed moving obstacles: one row per obstacle, columns x, y, vx, vy, shape code, size,
+and the time (s from now) up to which the prediction holds: inf for a sensed obstacle,
+finite for a hypothesis such as "it turns back now" (see ``DWAPlanner``)."""
+
+
+@njit(cache=True, inline="always")
+def static_clearance_m(
+    x_m: float,
+    y_m: float,
+    origin_x_m: float,
+    origin_y_m: float,
+    cell_size_m: float,
+    rows: int,
+    cols: int,
+    horizon_m: float,
+    cell_blocked: np.ndarray,
+    cell_floor_m: np.ndarray,
+    candidate_start: np.ndarray,
+    candidate_x_m: np.ndarray,
+    candidate_y_m: np.ndarray,
+    below_m: float,
+) -> float:
+    """min(distance from (x, y) to the nearest blocked closed square, horizon, below_m).
+
+    0 off the field.  ``below_m`` (inf for a plain query) lets a caller that
+    keeps a running minimum skip the cell when its floor cannot beat it.
+    """
+    col = math.floor((x_m - origin_x_m) / cell_size_m)
+    row = rows - 1 - math.floor((y_m - origin_y_m) / cell_size_m)
+    if row < 0 or row >= rows or col < 0 or col >= cols:
+        return 0.0
+    cell = row * cols + col
+    if cell_blocked[cell]:
+        return 0.0
+    best = min(horizon_m, below_m)
+    if cell_floor_m[cell] >= best:
+        return best
+    half = 0.5 * cell_size_m
+    best_sq = best * best
+    for j in range(candidate_start[cell], candidate_start[cell + 1]):
+        dx = abs(x_m - candidate_x_m[j]) - half
+        dy = abs(y_m - candidate_y_m[j]) - half
+        dx = dx if dx > 0.0 else 0.0
+        dy = dy if dy > 0.0 else 0.0
+        d_sq = dx * dx + dy * dy
+        if d_sq < best_sq:
+            best_sq = d_sq
+    return math.sqrt(best_sq)
+
+
+@njit(cache=True, inline="always")
+def moving_clearance_m(
+    x_m: float,
+    y_m: float,
+    t_s: float,
+    moving: np.ndarray,
+    below_m: float = math.inf,
+    growth_horizon_s: float = 0.0,
+) -> float:
+    """min(below_m, distance from (x, y) to the nearest moving obstacle predicted to time t).
+
+    The obstacle is at its constant-velocity position, grown by its speed ×
+    min(t, ``growth_horizon_s``) (a disc's radius; a square's distance, as a
+    rounded square).  Obstacles that cannot come closer than ``below_m`` are
+    discarded on squared distances, without a square root.
+    """
+    best = below_m
+    grow_s = t_s if t_s < growth_horizon_s else growth_horizon_s
+    for i in range(moving.shape[0]):
+        if t_s > moving[i, 6]:
+            continue  # past the time its prediction holds
+        dx = x_m - (moving[i, 0] + moving[i, 2] * t_s)
+        dy = y_m - (moving[i, 1] + moving[i, 3] * t_s)
+        size = moving[i, 5]
+        grow = 0.0
+        if grow_s > 0.0:
+            grow = math.sqrt(moving[i, 2] * moving[i, 2] + moving[i, 3] * moving[i, 3]) * grow_s
+        if moving[i, 4] == MOVING_SHAPE_DISC:
+            reach = best + size + grow
+            d_sq = dx * dx + dy * dy
+            if d_sq < reach * reach:
+                d = math.sqrt(d_sq) - size - grow
+                best = d if d > 0.0 else 0.0
+        else:
+            ex = abs(dx) - size
+            ey = abs(dy) - size
+            ex = ex if ex > 0.0 else 0.0
+            ey = ey if ey > 0.0 else 0.0
+            d_sq = ex * ex + ey * ey
+            reach = best + grow
+            if d_sq < reach * reach:
+                d = math.sqrt(d_sq) - grow
+                best = d if d > 0.0 else 0.0
+    return best
+
+
+@njit(cache=True)
+def rollout_kernel(
+    x0_m: float,
+    y0_m: float,
+    theta0_rad: float,
+    v_mps: np.ndarray,
+    w_rps: np.ndarray,
+    step_s: float,
+    n_steps: int,
+    origin_x_m: float,
+    origin_y_m: float,
+    cell_size_m: float,
+    rows: int,
+    cols: int,
+    horizon_m: float,
+    cell_blocked: np.ndarray,
+    cell_floor_m: np.ndarray,
+    candidate_start: np.ndarray,
+    candidate_x_m: np.ndarray,
+    candidate_y_m: np.ndarray,
+    moving: np.ndarray,
+    collision_distance_m: float,
+    growth_horizon_s: float,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    n = v_mps.shape[0]
+    end_x = np.empty(n)
+    end_y = np.empty(n)
+    end_theta = np.empty(n)
+    min_clearance = np.empty(n)
+    free_arc = np.empty(n)
+    collided = np.zeros(n, dtype=np.bool_)
+    for i in range(n):
+        v = v_mps[i]
+        w = w_rps[i]
+        turn = w * step_s
+        chord = v * step_s
+        if abs(w) >= STRAIGHT_YAW_RATE_RPS:
+            chord *= math.sin(0.5 * turn) / (0.5 * turn)
+        ux = math.cos(theta0_rad + 0.5 * turn)
+        uy = math.sin(theta0_rad + 0.5 * turn)
+        rot_c = math.cos(turn)
+        rot_s = math.sin(turn)
+        x = x0_m
+        y = y0_m
+        lowest = horizon_m
+        arc = math.inf
+        hit = False
+        for k in range(1, n_steps + 1):
+            x += chord * ux
+            y += chord * uy
+            ux, uy = ux * rot_c - uy * rot_s, ux * rot_s + uy * rot_c
+            if hit:
+                continue
+            # min(this pose's clearance, lowest so far): both queries only look
+            # for something closer than ``lowest``, which is all that matters
+            # for the running minimum and (lowest > collision distance) for a hit.
+            lowest = static_clearance_m(
+                x,
+                y,
+                origin_x_m,
+                origin_y_m,
+                cell_size_m,
+                rows,
+                cols,
+                horizon_m,
+                cell_blocked,
+                cell_floor_m,
+                candidate_start,
+                candidate_x_m,
+                candidate_y_m,
+                lowest,
+            )
+            lowest = moving_clearance_m(x, y, k * step_s, moving, lowest, growth_horizon_s)
+            if lowest <= collision_distance_m:
+                hit = True
+                arc = abs(v) * (k - 1) * step_s
+        end_x[i] = x
+        end_y[i] = y
+        end_theta[i] = theta0_rad + n_steps * turn
+        min_clearance[i] = lowest
+        free_arc[i] = arc
+        collided[i] = hit
+    return end_x, end_y, end_theta, min_clearance, free_arc, collided
+
+
+@njit(cache=True, inline="always")
+def ramp_step(value: float, target: float, up_step: float, down_step: float) -> float:
+    """``value`` one step toward ``target`` (``up_step`` away from zero, else ``down_step``)."""
+    step = up_step if abs(target) > abs(value) else down_step
+    if abs(target - value) <= step:
+        return target
+    return value + math.copysign(step, target - value)
+
+
+@njit(cache=True)
+def contact_time_kernel(
+    x0_m: float,
+    y0_m: float,
+    theta0_rad: float,
+    v_mps: np.ndarray,
+    w_rps: np.ndarray,
+    step_s: float,
+    hold_steps: int,
+    total_steps: int,
+    decel_mps2: float,
+    yaw_decel_rps2: float,
+    origin_x_m: float,
+    origin_y_m: float,
+    cell_size_m: float,
+    rows: int,
+    cols: int,
+    horizon_m: float,
+    cell_blocked: np.ndarray,
+    cell_floor_m: np.ndarray,
+    candidate_start: np.ndarray,
+    candidate_x_m: np.ndarray,
+    candidate_y_m: np.ndarray,
+    moving: np.ndarray,
+    collision_distance_m: float,
+    growth_horizon_s: float,
+    ramp: bool,
+    start_v_mps: float,
+    start_w_rps: float,
+    accel_mps2: float,
+) -> np.ndarray:
+    n = v_mps.shape[0]
+    contact = np.full(n, math.inf)
+    for i in range(n):
+        static = math.inf
+        v = start_v_mps if ramp else v_mps[i]
+        w = start_w_rps if ramp else w_rps[i]
+        x = x0_m
+        y = y0_m
+        theta = theta0_rad
+        for k in range(1, total_steps + 1):
+            if k > hold_steps:  # braking: both speeds toward zero at their decelerations
+                v = v - decel_mps2 * step_s if v > decel_mps2 * step_s else 0.0
+                if abs(w) > yaw_decel_rps2 * step_s:
+                    w = w - math.copysign(yaw_decel_rps2 * step_s, w)
+                else:
+                    w = 0.0
+            elif ramp:  # toward the held command at the acceleration limits
+                v = ramp_step(v, v_mps[i], accel_mps2 * step_s, decel_mps2 * step_s)
+                w = ramp_step(w, w_rps[i], yaw_decel_rps2 * step_s, yaw_decel_rps2 * step_s)
+            standing = v == 0.0 and w == 0.0
+            if not standing or k == 1:
+                turn = w * step_s
+                chord = v * step_s
+                if abs(w) >= STRAIGHT_YAW_RATE_RPS:
+                    chord *= math.sin(0.5 * turn) / (0.5 * turn)
+                x += chord * math.cos(theta + 0.5 * turn)
+                y += chord * math.sin(theta + 0.5 * turn)
+                theta += turn
+                static = static_clearance_m(
+                    x, y, origin_x_m, origin_y_m, cell_size_m, rows, cols, horizon_m,
+                    cell_blocked, cell_floor_m, candidate_start, candidate_x_m, candidate_y_m,
+                    horizon_m,
+                )  # fmt: skip
+            # standing still: the pose, so the static clearance, stays what it was
+            clearance = moving_clearance_m(x, y, k * step_s, moving, static, growth_horizon_s)
+            if clearance <= collision_distance_m:
+                contact[i] = k * step_s
+                break
+    return contact
