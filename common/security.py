@@ -48,7 +48,9 @@ from common.topics import DEFAULT_NAMESPACE, DEFAULT_ROBOT, SERVICE_NAMES, Topic
 
 OBSERVER = "observer"
 """A user that may watch everything in the namespace and change nothing."""
-USERS: tuple[str, ...] = (*SERVICE_NAMES, OBSERVER)
+OPERATOR = "operator"
+"""A user that may send and cancel goals (``antnav goal``) and follow how they end."""
+USERS: tuple[str, ...] = (*SERVICE_NAMES, OBSERVER, OPERATOR)
 
 ROUTER_CONFIG = "router.json5"
 DICTIONARY = "passwords.txt"
@@ -119,7 +121,14 @@ def service_rights(topics: Topics) -> dict[str, Rights]:
                 topics.nav_status,
                 topics.status("local_planner"),
             ),
-            subscribe=(topics.map, topics.sensed, topics.odom, topics.clock),
+            subscribe=(
+                topics.map,
+                topics.sensed,
+                topics.odom,
+                topics.clock,
+                topics.goal,
+                topics.goal_cancel,
+            ),
             query=(topics.map, topics.plan),
             token=presence("local_planner"),
             watch=holders("simulator", "map_server", "global_planner"),
@@ -131,9 +140,10 @@ def service_rights(topics: Topics) -> dict[str, Rights]:
                 topics.clock,
                 topics.odom,
                 topics.outcome,
+                topics.goal,
                 topics.status("simulator"),
             ),
-            subscribe=(topics.cmd_vel, topics.nav_status),
+            subscribe=(topics.cmd_vel, topics.nav_status, topics.goal),
             token=presence("simulator"),
             watch=holders("local_planner"),
         ),
@@ -147,6 +157,11 @@ def service_rights(topics: Topics) -> dict[str, Rights]:
             subscribe=(topics.everything,),
             query=(topics.map,),
             watch=(topics.all_alive,),
+        ),
+        OPERATOR: Rights(
+            put=(topics.goal, topics.goal_cancel),
+            subscribe=(topics.nav_status, topics.outcome),
+            watch=holders("local_planner", "simulator"),
         ),
     }
 

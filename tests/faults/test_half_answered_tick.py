@@ -15,7 +15,7 @@ from contextlib import ExitStack
 
 from antnav.navigate_command import resolve_scenario
 from common.bus import Publisher, TypedSubscriber, declare_alive, open_local_hub, unique_namespace
-from common.messages import NavigationStatus, Odometry, Time, VelocityCommand
+from common.messages import NavigationGoal, NavigationStatus, Odometry, Time, VelocityCommand
 from tests.services.helpers import collect, run_service
 
 LAST_FULL_TICK = 4
@@ -24,10 +24,10 @@ DEADLINE_S = 30.0
 planner's absence can make it step."""
 
 
-def _status(tick: int, state: str) -> NavigationStatus:
+def _status(tick: int, state: str, goal_id: str = "") -> NavigationStatus:
     return NavigationStatus(
         stamp=Time.from_seconds(0.1 * tick), tick=tick, status=state,  # type: ignore[arg-type]
-        reason="", replans=0, distance_to_goal_m=1.0,
+        reason="", replans=0, distance_to_goal_m=1.0, goal_id=goal_id,
     )  # fmt: skip
 
 
@@ -39,6 +39,9 @@ def test_a_planner_gone_after_its_command_but_before_its_status_does_not_stall_t
         seen = stack.enter_context(collect(hub.session, topics.odom, Odometry))
         sub = TypedSubscriber(hub.session, topics.odom, Odometry, odometry.put)
         stack.callback(sub.undeclare)
+        goals: queue.Queue[NavigationGoal] = queue.Queue()
+        goal_sub = TypedSubscriber(hub.session, topics.goal, NavigationGoal, goals.put)
+        stack.callback(goal_sub.undeclare)
         # The hub's session plays the local planner: its token and its publishers (whose
         # source info tells the simulator the messages come from the token's holder).
         token = declare_alive(hub.session, topics, "local_planner")
@@ -54,14 +57,16 @@ def test_a_planner_gone_after_its_command_but_before_its_status_does_not_stall_t
         deadline = time.monotonic() + 60.0
         while dropped_at is None:
             odom = odometry.get(timeout=max(0.1, deadline - time.monotonic()))
-            if not ready_sent:
-                status_pub.publish(_status(odom.tick, "ready"))
+            if not ready_sent:  # the probe: "idle", then the scenario's goal comes
+                status_pub.publish(_status(odom.tick, "idle"))
+                goal_id = goals.get(timeout=60.0).goal_id
+                status_pub.publish(_status(odom.tick, "ready", goal_id))
                 ready_sent = True
                 continue
             command = VelocityCommand(stamp=odom.stamp, tick=odom.tick, v_mps=0.3, w_rps=0.0)
             command_pub.publish(command)
             if odom.tick <= LAST_FULL_TICK:
-                status_pub.publish(_status(odom.tick, "following"))
+                status_pub.publish(_status(odom.tick, "following", goal_id))
             else:
                 token.undeclare()  # gone between the command and its status
                 dropped_at = odom.tick
