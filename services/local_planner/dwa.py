@@ -251,15 +251,14 @@ class DWAPlanner:
             index = np.flatnonzero(admissible)
             if index.size:
                 break
-        batch = TrajectoryBatch.of(v_mps, w_rps, trajectories, index)
+        batch = TrajectoryBatch(v_mps, w_rps, trajectories, index)
         for critic in self._critics:
-            if index.size == 0:
+            if len(batch) == 0:
                 break
-            keep_mask = critic.reject(batch)
-            if keep_mask is not None:
-                index = index[keep_mask]
-                batch = TrajectoryBatch.of(v_mps, w_rps, trajectories, index)
-        if index.size == 0:
+            keep = critic.reject(batch)
+            if keep is not None:
+                batch = batch.subset(keep)
+        if len(batch) == 0:
             return _Evaluation(None, v_mps, w_rps, trajectories)
         raw: dict[str, np.ndarray] = {}
         weights: dict[str, float] = {}
@@ -268,7 +267,7 @@ class DWAPlanner:
             if scores is not None:
                 raw[critic.name], weights[critic.name] = scores, critic.weight
         result = self._results.selected(
-            pose, v_mps, w_rps, index, raw, weights, step.collision_distance_m
+            pose, v_mps, w_rps, batch.index, raw, weights, step.collision_distance_m
         )
         return _Evaluation(result, v_mps, w_rps, trajectories)
 

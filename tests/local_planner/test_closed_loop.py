@@ -6,7 +6,18 @@ import msgspec
 import pytest
 
 from antnav.navigation import navigate
-from sim.scenario import SCENARIO_DIR, load_scenario, randomized_phases
+from services.global_planner.planner import plan
+from services.local_planner.config import PlannerConfig
+from services.local_planner.navigator import Navigator
+from sim.scenario import (
+    SCENARIO_DIR,
+    build_world,
+    load_scenario,
+    randomized_phases,
+    scenario_grid,
+    start_cell,
+    start_pose,
+)
 
 SHIPPED = sorted(p.stem for p in SCENARIO_DIR.glob("*.toml"))
 
@@ -74,3 +85,34 @@ def test_the_improved_dwa_follows_pruned_paths_its_footprint_fits_along() -> Non
     outcome = navigate(msgspec.structs.replace(scenario, robot=robot), "improved")
     assert outcome.collisions == 0, outcome.reason
     assert outcome.reached, outcome.reason
+
+
+def _drive_with(config: PlannerConfig, name: str) -> tuple[str, bool]:
+    """navigate()'s loop, with a PlannerConfig: (how it ended, whether it collided)."""
+    scenario = load_scenario(SCENARIO_DIR / f"{name}.toml")
+    grid = scenario_grid(scenario)
+    goal = scenario.goal.cell
+    nav = Navigator(grid, goal, scenario.robot, config, scenario.detection_radius_m)
+    nav.set_global_path(plan(grid, start_cell(scenario, grid), goal, seed=scenario.seed).path, 0.0)
+    pose0 = start_pose(scenario, grid)
+    improved = config.variant == "improved"
+    world = build_world(
+        scenario, theta_rad=nav.initial_heading_rad((pose0.x, pose0.y)) if improved else None
+    )
+    while world.time_s < scenario.time_limit_s and not world.collided:
+        command = nav.step(world.pose, world.time_s, world.sense())
+        if command.status in ("reached", "stuck"):
+            return command.status, world.collided
+        if command.replan_reason is not None:
+            start = nav.replan_start(world.pose)
+            replanned = plan(nav.known_grid, start, goal, seed=scenario.seed + nav.replans)
+            nav.set_global_path(replanned.path, world.time_s, world.pose)
+        world.step(command.v_mps, command.w_rps, world.time_s)
+    return "time limit", world.collided
+
+
+@pytest.mark.parametrize("name", ["sample-small", "paper-20x20-dynamic"])
+def test_the_papers_improved_dwa_alone_reaches_the_goal(name: str) -> None:
+    """PlannerConfig.paper("improved"): Eq 4.7, none of the additions, a working stack."""
+    ended, collided = _drive_with(PlannerConfig.paper("improved"), name)
+    assert (ended, collided) == ("reached", False)

@@ -86,3 +86,61 @@ def test_moving_way_scores_the_way_ahead_of_an_obstacle_only() -> None:
     assert scores[4] == pytest.approx(1.5)  # capped
     standing = np.array([[10.0, 5.0, 0.0, 0.0, 0.0, 0.4]])
     assert np.all(moving_way_critic(end_x, end_y, standing, 3.0, 6.0, 1.5) == 1.5)
+
+
+def test_each_critic_plugin_scores_its_term_on_the_batch_after_prepare() -> None:
+    import dataclasses
+
+    from common.obstacles import MovingObstacleEstimate
+    from common.robot import Pose
+    from services.local_planner.config import PlannerConfig
+    from services.local_planner.critics import (
+        StepContext,
+        TrajectoryBatch,
+        build_critics,
+        moving_way_critic,
+    )
+    from services.local_planner.rollout import Rollout, pack_moving
+
+    rolled = Rollout(
+        end_x_m=np.array([1.0, 2.0, 9.0, 3.0]),
+        end_y_m=np.array([0.5, 0.0, 9.0, -0.5]),
+        end_theta_rad=np.array([0.3, 0.0, 9.0, -0.3]),
+        min_clearance_m=np.array([0.4, 2.5, 0.0, 1.0]),
+        free_arc_m=np.full(4, np.inf),
+        collided=np.array([False, False, True, False]),
+    )
+    v, w = np.array([0.2, 0.8, 9.0, 1.2]), np.array([0.1, 0.0, 9.0, -0.1])
+    batch = TrajectoryBatch(v, w, rolled, np.array([0, 1, 3]))  # sample 2 collided
+    assert batch.v_mps.tolist() == [0.2, 0.8, 1.2] and len(batch.subset(v[[0, 1, 3]] > 0.5)) == 2
+    nodes = np.array([[2.0, 1.0], [4.0, 1.0]])
+    step = StepContext(
+        pose=Pose(0.0, 0.0, 0.0),
+        field=None,  # type: ignore[arg-type]  # no critic reads the map
+        moving=np.empty((0, 7)),
+        collision_distance_m=0.1,
+        target_xy=(5.0, 1.0),
+        target_distance_xy=(5.0, 1.0),
+        path_nodes_xy=nodes,
+        plans=None,  # type: ignore[arg-type]
+    )
+    critics = {critic.name: critic for critic in build_critics(PlannerConfig.improved())}
+    for critic in critics.values():
+        critic.prepare(step)
+    ends = (batch.end_x_m, batch.end_y_m)
+    expected = {
+        "heading": heading_critic(*ends, batch.end_theta_rad, (5.0, 1.0)),
+        "clearance": clearance_critic(batch.min_clearance_m, 2.0),
+        "velocity": velocity_critic(batch.v_mps),
+        "target_distance": target_distance_critic(*ends, (5.0, 1.0)),
+        "global_path": global_path_critic(*ends, nodes),
+    }
+    for name, scores in expected.items():
+        assert critics[name].score(batch) == pytest.approx(scores), name
+    assert critics["moving_way"].score(batch) is None  # nothing moves: no term this step
+    assert critics["passive_safety"].reject(batch) is None  # nothing moves: all admitted
+    moving = pack_moving([MovingObstacleEstimate(0, 2.0, 2.0, 0.0, -0.4, "disc", 0.3)])
+    critics["moving_way"].prepare(dataclasses.replace(step, moving=moving))
+    assert critics["moving_way"].score(batch) == pytest.approx(
+        moving_way_critic(*ends, moving, 3.0, 6.0, 1.5)
+    )

@@ -24,7 +24,7 @@ def doc(text: str) -> Meta:
 Positive = Meta(gt=0)
 NonNegative = Meta(ge=0)
 
-WEIGHT_DOC = "c_i of Eq 4.7: this term's weight in G = Σ c_i · π(term_i); 0 switches it off."
+_weight_doc = "c_i of Eq 4.7: this term's weight in G = Σ c_i · π(term_i); 0 switches it off."
 
 
 class Section(msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_only=True):
@@ -123,13 +123,13 @@ class CollisionConfig(Section):
 class HeadingConfig(Section):
     """φ: 180° − the angle to the target at the trajectory's end (Eq 4.3)."""
 
-    weight: Annotated[float, NonNegative, doc(WEIGHT_DOC + " Paper: c1 = 0.15.")] = 0.15
+    weight: Annotated[float, NonNegative, doc(_weight_doc + " Paper: c1 = 0.15.")] = 0.15
 
 
 class ClearanceConfig(Section):
     """δ (κ in Eq 4.7): the trajectory's minimum clearance, capped."""
 
-    weight: Annotated[float, NonNegative, doc(WEIGHT_DOC + " Paper: c2 = 0.15.")] = 0.15
+    weight: Annotated[float, NonNegative, doc(_weight_doc + " Paper: c2 = 0.15.")] = 0.15
     cap_m: Annotated[
         float,
         Positive,
@@ -143,7 +143,7 @@ class ClearanceConfig(Section):
 class VelocityConfig(Section):
     """ϑ: the linear velocity; faster is better (Eq 4.3)."""
 
-    weight: Annotated[float, NonNegative, doc(WEIGHT_DOC + " Paper: c3 = 0.2.")] = 0.2
+    weight: Annotated[float, NonNegative, doc(_weight_doc + " Paper: c3 = 0.2.")] = 0.2
 
 
 class TargetDistanceConfig(Section):
@@ -152,7 +152,7 @@ class TargetDistanceConfig(Section):
     weight: Annotated[
         float,
         NonNegative,
-        doc(WEIGHT_DOC + " Paper: c4 = 0.2 (improved DWA); the traditional DWA has no δ_t."),
+        doc(_weight_doc + " Paper: c4 = 0.2 (improved DWA); the traditional DWA has no δ_t."),
     ] = 0.2
 
 
@@ -162,7 +162,7 @@ class GlobalPathConfig(Section):
     weight: Annotated[
         float,
         NonNegative,
-        doc(WEIGHT_DOC + " Paper: c5 = 0.3 (improved DWA); the traditional DWA has no δ_g."),
+        doc(_weight_doc + " Paper: c5 = 0.3 (improved DWA); the traditional DWA has no δ_g."),
     ] = 0.3
     lookahead_m: Annotated[
         float,

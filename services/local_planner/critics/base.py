@@ -14,6 +14,7 @@ G = Σ c_i · π(term_i) (Eq 4.3 / 4.7).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 from typing import Protocol
 
 import numpy as np
@@ -45,33 +46,49 @@ class StepContext:
     plans: BrakingPlans
 
 
-@dataclass(frozen=True, eq=False)
 class TrajectoryBatch:
-    """The admissible trajectories of one step: their velocities and rollout results."""
+    """The admissible trajectories of one step: their velocities and rollout results.
 
-    v_mps: np.ndarray
-    w_rps: np.ndarray
-    end_x_m: np.ndarray
-    end_y_m: np.ndarray
-    end_theta_rad: np.ndarray
-    min_clearance_m: np.ndarray
+    ``index`` picks them out of the step's samples (``v_mps``, ``w_rps``) and
+    their ``rollout``; each array is taken on first use, so a critic that only
+    needs the velocities (passive safety) costs no end-pose copies.
+    """
 
-    @classmethod
-    def of(
-        cls, v_mps: np.ndarray, w_rps: np.ndarray, rollout: Rollout, index: np.ndarray
-    ) -> TrajectoryBatch:
-        """The samples ``index`` of a rollout of (v_mps, w_rps)."""
-        return cls(
-            v_mps[index],
-            w_rps[index],
-            rollout.end_x_m[index],
-            rollout.end_y_m[index],
-            rollout.end_theta_rad[index],
-            rollout.min_clearance_m[index],
-        )
+    def __init__(
+        self, v_mps: np.ndarray, w_rps: np.ndarray, rollout: Rollout, index: np.ndarray
+    ) -> None:
+        self._v, self._w, self._rollout, self.index = v_mps, w_rps, rollout, index
+
+    def subset(self, keep: np.ndarray) -> TrajectoryBatch:
+        """The trajectories of this batch for which ``keep`` is True."""
+        return TrajectoryBatch(self._v, self._w, self._rollout, self.index[keep])
 
     def __len__(self) -> int:
-        return int(self.v_mps.shape[0])
+        return int(self.index.shape[0])
+
+    @cached_property
+    def v_mps(self) -> np.ndarray:
+        return self._v[self.index]
+
+    @cached_property
+    def w_rps(self) -> np.ndarray:
+        return self._w[self.index]
+
+    @cached_property
+    def end_x_m(self) -> np.ndarray:
+        return self._rollout.end_x_m[self.index]
+
+    @cached_property
+    def end_y_m(self) -> np.ndarray:
+        return self._rollout.end_y_m[self.index]
+
+    @cached_property
+    def end_theta_rad(self) -> np.ndarray:
+        return self._rollout.end_theta_rad[self.index]
+
+    @cached_property
+    def min_clearance_m(self) -> np.ndarray:
+        return self._rollout.min_clearance_m[self.index]
 
 
 class Critic(Protocol):
