@@ -8,11 +8,16 @@ from pathlib import Path
 import pytest
 
 PACKAGE = Path(__file__).resolve().parents[2] / "services" / "local_planner"
-HOSTS = {"core.py", "service.py", "__main__.py", "replay_check.py", "robot_file.py"}
-"""The service shell around the planner (the bus, the mission loop), not the planner itself."""
+PLANNER_PACKAGES = ("behaviours", "config", "critics", "fallbacks")
+PLANNER_FILES = (
+    "braking_plans", "distance_field", "dwa", "free_space", "kernels", "navigator", "result",
+    "rollout", "rollout_reference", "tracking", "window",
+)  # fmt: skip
+"""The planner itself; the service shell around it (core, service, ...) is not listed."""
 
 PLANNER_MODULES = sorted(
-    path for path in PACKAGE.rglob("*.py") if path.name not in HOSTS or path.parent != PACKAGE
+    [PACKAGE / f"{name}.py" for name in PLANNER_FILES]
+    + [path for package in PLANNER_PACKAGES for path in (PACKAGE / package).glob("*.py")]
 )
 
 PROTOCOL_CONSTANTS = {
