@@ -1,22 +1,18 @@
 """The whole navigation loop in one process: global plan, then DWA against the world.
 
 This is what ``antnav navigate`` and ``antnav experiment dynamic`` run: the
-same cores the distributed services wrap (global planner, :class:`Navigator`,
-:class:`sim.world.World`), stepped in lockstep with no network.
+services' own cores (:mod:`antnav.mission`: simulator core, local planner core,
+the global planner's request handler), stepped in lockstep with no network.
 """
 
 from __future__ import annotations
 
-import math
-import time
 from dataclasses import dataclass, field
 from typing import Literal
 
 from common.grid import Cell
-from services.global_planner.planner import NoPathError, plan
-from services.local_planner.config import DWAConfig
-from services.local_planner.navigator import Navigator
-from sim.scenario import Scenario, build_world, scenario_grid, start_cell, start_pose
+from services.global_planner.planner import NoPathError
+from sim.scenario import Scenario
 
 LocalPlannerVariant = Literal["traditional", "improved"]
 
@@ -73,78 +69,36 @@ class NavigationOutcome:
 def navigate(
     scenario: Scenario, variant: LocalPlannerVariant = "improved", seed: int | None = None
 ) -> NavigationOutcome:
-    """Run one scenario to its end: goal reached, collision, stuck or time limit."""
-    seed = scenario.seed if seed is None else seed
-    grid = scenario_grid(scenario)
-    start = start_cell(scenario, grid)
-    goal = scenario.goal.cell
-    config = DWAConfig.improved() if variant == "improved" else DWAConfig.traditional()
-    navigator = Navigator(grid, goal, scenario.robot, config, scenario.detection_radius_m)
-    first_plan = plan(grid, start, goal, GLOBAL_ALGORITHM, seed=seed)
-    navigator.set_global_path(first_plan.path, 0.0)
-    pose0 = start_pose(scenario, grid)
-    theta = navigator.initial_heading_rad((pose0.x, pose0.y)) if variant == "improved" else None
-    world = build_world(scenario, theta_rad=theta)
+    """Run one scenario to its end: goal reached, collision, stuck or time limit.
 
-    plans = [first_plan.path]
-    trajectory: list[list[float]] = []
-    compute_s = 0.0
-    samples = 0
-    steps = 0
-    reason = "time limit"
-    reached = False
-    while world.time_s < scenario.time_limit_s - 1e-9:
-        pose = world.pose
-        trajectory.append([world.time_s, pose.x, pose.y, pose.theta, pose.v, pose.w])
-        began = time.perf_counter()
-        command = navigator.step(pose, world.time_s, world.sense())
-        compute_s += time.perf_counter() - began
-        if command.dwa is not None:
-            samples += command.dwa.samples_evaluated
-        if command.status == "reached":
-            reached, reason = True, "goal reached"
-            break
-        if command.status == "stuck":
-            reason = command.replan_reason or "stuck"
-            break
-        if command.replan_reason is not None:
-            try:
-                replanned = plan(
-                    navigator.known_grid, navigator.replan_start(pose), goal, GLOBAL_ALGORITHM,
-                    seed=seed + navigator.replans,
-                )  # fmt: skip
-            except NoPathError:
-                reason = "no path to the goal on the map with the sensed cells"
-                break
-            navigator.set_global_path(replanned.path, world.time_s, pose)
-            plans.append(replanned.path)
-        world.step(command.v_mps, command.w_rps, world.time_s)
-        steps += 1
-        if world.collided:
-            reason = "collision"
-            break
-    pose = world.pose
-    last = [world.time_s, pose.x, pose.y, pose.theta, pose.v, pose.w]
-    if not trajectory or trajectory[-1] != last:
-        trajectory.append(last)
-    decisions = max(1, steps + (1 if reached else 0))
+    The services' cores composed in one process (:func:`antnav.mission.run_in_process`,
+    no encoding): what the deployment does, message for message.  Raises
+    :class:`NoPathError` when the first plan cannot be made.
+    """
+    from antnav.mission import run_in_process
+
+    run = run_in_process(scenario, variant, seed, algorithm=GLOBAL_ALGORITHM, wire=False)
+    outcome = run.outcome
+    if not run.plans:
+        raise NoPathError(outcome.reason)
+    navigator = run.navigator
     return NavigationOutcome(
         scenario=scenario.name,
         planner=variant,
-        seed=seed,
-        reached=reached,
-        collisions=1 if world.collided else 0,
-        min_clearance_m=world.min_clearance_m if math.isfinite(world.min_clearance_m) else None,
-        trajectory_length_m=world.path_length_m,
-        time_to_goal_s=world.time_s if reached else None,
-        steps=steps,
-        replans=navigator.replans,
-        compute_ms_per_step=1000.0 * compute_s / decisions,
-        samples_per_step=samples / decisions,
-        reason=reason,
-        trajectory=trajectory,
-        global_path=first_plan.path,
-        followed_nodes=navigator.followed_nodes,
-        plans=plans,
-        sensed_cells=sorted(navigator.sensed_cells),
+        seed=outcome.seed,
+        reached=outcome.reached,
+        collisions=outcome.collisions,
+        min_clearance_m=outcome.min_clearance_m,
+        trajectory_length_m=outcome.trajectory_length_m,
+        time_to_goal_s=outcome.time_to_goal_s,
+        steps=outcome.steps,
+        replans=outcome.replans,
+        compute_ms_per_step=outcome.compute_ms_per_step,
+        samples_per_step=outcome.samples_per_step,
+        reason=outcome.reason,
+        trajectory=run.trajectory,
+        global_path=run.plans[0],
+        followed_nodes=navigator.followed_nodes if navigator is not None else [],
+        plans=run.plans,
+        sensed_cells=sorted(navigator.sensed_cells) if navigator is not None else [],
     )

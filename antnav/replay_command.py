@@ -19,6 +19,11 @@ torn tail): one line on stderr names the file, what is wrong and how much was
 skipped, before the replay starts — a warning for a torn tail (what a killed
 recorder leaves), an error for damage.
 
+``--check --scenario NAME``: no bus at all — feed the recording to a fresh local
+planner core (:func:`antnav.replay_check.replay_commands`, the scenario giving the robot
+and ``--planner`` the DWA variant) and compare its velocity commands with the recorded
+ones: exit 0 when every command is the same, 3 at the first difference (printed).
+
 Exit status: 0 after replaying, also a file with a torn tail; 2 for a bad
 file (missing, not MCAP, or damaged: after replaying what could be read) or
 bad arguments; 1 when the bus cannot be joined or a ``--wait-for`` service
@@ -60,6 +65,19 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     pace.add_argument("--fast", action="store_true", help="publish as fast as possible")
     parser.add_argument(
+        "--check",
+        action="store_true",
+        help="no bus: replay into a local planner core and compare its commands with the "
+        "recorded ones (needs --scenario)",
+    )
+    parser.add_argument("--scenario", help="--check: the scenario file or shipped name run")
+    parser.add_argument(
+        "--planner",
+        choices=("traditional", "improved"),
+        default="improved",
+        help="--check: the DWA variant run (default %(default)s)",
+    )
+    parser.add_argument(
         "--topics",
         nargs="+",
         metavar="KEY",
@@ -82,6 +100,40 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_bus_arguments(parser)
     # --namespace comes from the bus arguments; for replay its default is "as recorded".
     parser.set_defaults(namespace=None)
+
+
+def _check(args: argparse.Namespace) -> int:
+    """``--check``: the recorded commands against a fresh core's."""
+    from antnav.errors import EXIT_NO_RESULT
+    from antnav.replay_check import recorded_commands, replay_commands
+    from common.recording import RecordingError
+    from services.local_planner.core import LocalPlannerSettings
+    from sim.scenario import ScenarioError
+    from sim.shipped import load_named_scenario
+
+    if not args.scenario:
+        raise CliError("bad_argument", "antnav replay: --check needs --scenario NAME|FILE")
+    try:
+        scenario = load_named_scenario(args.scenario)
+    except ScenarioError as err:
+        raise CliError("bad_scenario", str(err)) from None
+    settings = LocalPlannerSettings.from_scenario(scenario, args.planner)
+    try:
+        recorded = recorded_commands(args.file)
+        replayed = replay_commands(args.file, settings)
+    except RecordingError as err:
+        raise CliError("bad_recording", str(err)) from None
+    for n, (was, now) in enumerate(zip(recorded, replayed, strict=False)):
+        if was != now:
+            print(f"{args.file}: command {n} (tick {was.tick}) differs: recorded "
+                  f"v={was.v_mps} w={was.w_rps}, replayed tick {now.tick} v={now.v_mps} "
+                  f"w={now.w_rps}")  # fmt: skip
+            return EXIT_NO_RESULT
+    if len(recorded) != len(replayed):
+        print(f"{args.file}: {len(recorded)} commands recorded, {len(replayed)} replayed")
+        return EXIT_NO_RESULT
+    print(f"{args.file}: {len(recorded)} commands recorded, the same {len(replayed)} replayed")
+    return EXIT_OK
 
 
 @dataclass
@@ -204,6 +256,8 @@ def run(args: argparse.Namespace) -> int:
     from common.topics import TopicError
 
     require_readable_file(args.file, "bad_recording")
+    if args.check:
+        return _check(args)
     try:
         summary = inspect_recording(args.file)
         source_namespace = recording_namespace(summary)

@@ -1,9 +1,9 @@
 """The local planner process's pure core: bus messages in, bus messages out (no network).
 
 :class:`LocalPlannerCore` wraps :class:`~services.local_planner.navigator.Navigator`
-and reproduces, message by message, the loop of :func:`antnav.navigation.navigate`:
+and is the local planner of the one mission loop (:func:`antnav.mission.run_in_process`):
 the service (:mod:`services.local_planner.service`) feeds it what arrives on the
-bus, and :func:`services.local_planner.replay_check.replay_commands` feeds it a
+bus, and :func:`antnav.replay_check.replay_commands` feeds it a
 recording.  Both call, for each message:
 
 * :meth:`~LocalPlannerCore.on_map` (``MapMsg``), :meth:`~LocalPlannerCore.on_sensed`

@@ -9,6 +9,7 @@ from contextlib import contextmanager
 
 import zenoh
 
+from antnav.mission import InProcessGlobalPlanner
 from common.bus import LocalHub, Publisher, declare_alive
 from common.grid import OccupancyGrid
 from common.messages import (
@@ -22,7 +23,6 @@ from common.messages import (
     encode,
     map_to_msg,
 )
-from services.local_planner.replay_check import InProcessGlobalPlanner
 from tests.services.helpers import REPO, run_service
 
 REAL_GLOBAL_PLANNER = (REPO / "services" / "global_planner" / "__main__.py").is_file()

@@ -22,8 +22,10 @@ from typing import ClassVar
 import msgspec
 import pytest
 
+from antnav.mission import InProcessGlobalPlanner, InProcessRun, run_in_process
 from antnav.navigate_command import load, warm_up
 from antnav.navigation import NavigationOutcome, navigate
+from antnav.replay_check import recorded_commands, replay_commands
 from common.bus import LocalHub, open_local_hub, unique_namespace, wait_for_services
 from common.messages import (
     GlobalPath,
@@ -41,21 +43,13 @@ from common.messages import (
 )
 from common.recording import McapRecorder
 from common.topics import Topics
-from services.local_planner import navigator as navigator_module
 from services.local_planner.core import (
     NO_PATH_REASON,
     LocalPlannerCore,
     LocalPlannerSettings,
     parse_request_id,
 )
-from services.local_planner.replay_check import (
-    InProcessGlobalPlanner,
-    InProcessRun,
-    recorded_commands,
-    replay_commands,
-    run_in_process,
-)
-from sim.scenario import Scenario, parse_scenario, scenario_grid
+from sim.scenario import parse_scenario, scenario_grid
 from tests.services.helpers import REPO, collect, run_service
 from tests.services.navigation_helpers import global_planner, serve_map
 
@@ -65,27 +59,6 @@ TOLERANCE = 1e-9
 @pytest.fixture(scope="module", autouse=True)
 def _warm() -> None:
     warm_up()
-
-
-class _RecordingNavigator(navigator_module.Navigator):
-    """A Navigator that remembers the (v, w) of every step (navigate()'s command sequence)."""
-
-    steps: ClassVar[list[tuple[float, float]]] = []
-
-    def step(self, *args: object, **kwargs: object) -> navigator_module.NavCommand:
-        command = super().step(*args, **kwargs)  # type: ignore[arg-type]
-        type(self).steps.append((command.v_mps, command.w_rps))
-        return command
-
-
-def _navigate_with_commands(
-    monkeypatch: pytest.MonkeyPatch, scenario: Scenario, variant: str
-) -> tuple[NavigationOutcome, list[tuple[float, float]]]:
-    _RecordingNavigator.steps = []
-    monkeypatch.setattr("antnav.navigation.Navigator", _RecordingNavigator)
-    outcome = navigate(scenario, variant)  # type: ignore[arg-type]
-    monkeypatch.undo()
-    return outcome, list(_RecordingNavigator.steps)
 
 
 def _assert_same_outcome(outcome: MissionOutcome, expected: NavigationOutcome) -> None:
@@ -112,16 +85,17 @@ def _assert_same_outcome(outcome: MissionOutcome, expected: NavigationOutcome) -
 
 
 @pytest.mark.parametrize("variant", ["improved", "traditional"])
-def test_core_driven_by_the_simulator_core_gives_navigates_commands_and_outcome(
-    monkeypatch: pytest.MonkeyPatch, variant: str
-) -> None:
+def test_the_mission_loop_through_the_wire_encoding_gives_navigates_outcome(variant: str) -> None:
+    """``navigate`` runs the cores with no encoding; every message encoded and decoded as
+    on the bus (``wire``) changes nothing: same ticks answered, outcome and trajectory."""
     scenario = load("paper-20x20-dynamic")
-    expected, expected_commands = _navigate_with_commands(monkeypatch, scenario, variant)
+    expected = navigate(scenario, variant)  # type: ignore[arg-type]
     run = run_in_process(scenario, variant)  # type: ignore[arg-type]
-    assert [(c.v_mps, c.w_rps) for c in run.commands] == expected_commands
-    assert [c.tick for c in run.commands] == list(range(len(expected_commands)))
+    assert [c.tick for c in run.commands] == list(range(expected.steps + 1 if expected.reached
+                                                         else expected.steps))  # fmt: skip
     _assert_same_outcome(run.outcome, expected)
     assert run.trajectory == expected.trajectory
+    assert run.plans[0] == expected.global_path
 
 
 def _write_mcap(path: Path, run: InProcessRun, topics: Topics) -> None:

@@ -29,6 +29,7 @@ import numpy as np
 import pytest
 import zenoh
 
+from antnav.mission import InProcessGlobalPlanner
 from antnav.navigate_command import load, warm_up
 from common.bus import (
     BusCounters,
@@ -63,7 +64,6 @@ from services.local_planner.core import (
     LocalPlannerSettings,
     PlanReply,
 )
-from services.local_planner.replay_check import InProcessGlobalPlanner
 from services.local_planner.service import LocalPlannerService
 from services.simulator.core import SimulatorCore
 from sim.scenario import Scenario, parse_scenario, scenario_grid
