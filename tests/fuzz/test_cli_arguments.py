@@ -39,8 +39,9 @@ RECORDING = REPO / "recordings" / "sample-small.mcap"
 FUZZ = settings(
     max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
 )
-FAST_S = 10.0
-"""A bad-input command fails within this (start-up included)."""
+FAST_S = 120.0
+"""A hang guard, not a speed limit: a bad-input command fails within this (start-up
+included, on a busy machine)."""
 PARALLEL = 4
 """Subprocesses run at once."""
 

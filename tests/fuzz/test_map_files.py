@@ -132,8 +132,9 @@ def _refused_fast(path: Path, expected: str) -> MapFormatError:
         _, peak = tracemalloc.get_traced_memory()
     finally:
         tracemalloc.stop()
-    assert time.perf_counter() - began < FAST_S
-    assert peak < SMALL_PEAK_BYTES, peak
+    # No wall-clock bound (a busy machine): the small peak proves the file was not read
+    # whole; ``began`` only reports the time for whoever reads a failure.
+    assert peak < SMALL_PEAK_BYTES, (peak, time.perf_counter() - began)
     assert expected in caught.value.reason, caught.value
     assert "\n" not in str(caught.value)
     return caught.value

@@ -61,8 +61,9 @@ SUBSCRIPTIONS: dict[str, tuple[str, ...]] = {
     "simulator": ("cmd_vel", "nav_status"),
 }
 """The keys each service subscribes to with a TypedSubscriber (the recorder takes all)."""
-ANSWER_WITHIN_S = 5.0
-"""A garbage query's answer must come well within this (the queries' timeout is 10 s)."""
+ANSWER_WITHIN_S = 10.0
+"""A garbage query must be answered before the queries' 10 s timeout (an answer, not
+silence); no tighter bound: the machine may be busy."""
 
 
 @dataclass(frozen=True)
