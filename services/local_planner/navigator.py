@@ -86,7 +86,7 @@ class Navigator:
     static_grid: OccupancyGrid
     goal: Cell
     limits: RobotLimits
-    config: PlannerConfig | DWAConfig | None = None  # type: ignore[assignment]
+    config: PlannerConfig | DWAConfig | None = None
     detection_radius_m: float | None = None
     """The sensor's range; when given, speed is capped by :func:`sensing_speed_limit_mps`."""
     planner: DWAPlanner = field(init=False)
@@ -104,7 +104,7 @@ class Navigator:
         self.speed_caps = SpeedCaps.resolve(
             config, self.static_grid.cell_size_m, self.limits, self.detection_radius_m
         )
-        self.config: PlannerConfig = self.speed_caps.applied_to(config)
+        self.config = self.speed_caps.applied_to(config)
         nav = self.config.navigator
         self.planner = DWAPlanner(self.config, self.limits)
         self.known_grid = self.static_grid

@@ -14,7 +14,6 @@ from common.paths import prune_path
 from common.robot import Pose, RobotLimits
 from services.local_planner.braking_plans import BrakingPlans
 from services.local_planner.config import PlannerConfig
-from services.local_planner.config.planner import _ADDITIONS, _replace_in
 from services.local_planner.critics import (
     clearance_critic,
     heading_critic,
@@ -27,15 +26,11 @@ from services.local_planner.rollout import pack_moving, rollout
 from services.local_planner.window import braking_admissible, dynamic_window, sample_velocities
 
 LIMITS = RobotLimits()
-ADDITIONS = sorted(_ADDITIONS)
+ADDITIONS = sorted(PlannerConfig().additions())
 
 
 def without(config: PlannerConfig, name: str) -> PlannerConfig:
-    path = _ADDITIONS[name]
-    value = config
-    for key in path:
-        value = getattr(value, key)
-    return _replace_in(config, path, False if isinstance(value, bool) else 0.0)  # type: ignore[return-value]
+    return config.without(name)
 
 
 def open_grid(size: int = 12) -> OccupancyGrid:

@@ -160,3 +160,8 @@ def test_bad_values_fail_at_decode_with_a_validation_error() -> None:
         msgspec.json.decode(b'{"v_samples": 1}', type=DWAConfig)
     with pytest.raises(msgspec.ValidationError):
         msgspec.json.decode(b'{"window": {"v_samples": 1}}', type=PlannerConfig)
+
+
+def test_an_unknown_addition_cannot_be_switched_off() -> None:
+    with pytest.raises(KeyError, match="no addition 'teleport'"):
+        PlannerConfig().without("teleport")

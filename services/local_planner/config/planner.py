@@ -102,13 +102,20 @@ class PlannerConfig(Section):
         """The names of the additions switched on (none for :meth:`paper`)."""
         return [name for name, on in self.additions().items() if on]
 
-    def without_additions(self) -> "PlannerConfig":
-        """This configuration with every addition switched off."""
+    def without(self, *names: str) -> "PlannerConfig":
+        """This configuration with the named additions (see :meth:`additions`) switched off."""
         config = self
-        for path in _ADDITIONS.values():
+        for name in names:
+            if name not in _ADDITIONS:
+                raise KeyError(f"no addition {name!r}; the additions are {', '.join(_ADDITIONS)}")
+            path = _ADDITIONS[name]
             off = False if isinstance(self._field(path), bool) else 0.0
             config = _replace_in(config, path, off)  # type: ignore[assignment]
         return config
+
+    def without_additions(self) -> "PlannerConfig":
+        """This configuration with every addition switched off."""
+        return self.without(*_ADDITIONS)
 
     def _field(self, path: tuple[str, ...]) -> object:
         value: object = self
