@@ -26,7 +26,7 @@ from common.bus import (
     unique_namespace,
 )
 from common.messages import NavigationStatus, Time, VelocityCommand, encode
-from services.simulator.__main__ import Mailbox
+from services.simulator.mailbox import Mailbox
 
 WAIT_S = 10.0
 
