@@ -92,7 +92,7 @@ def prune_greedy(blocked: np.ndarray, path: Sequence[Cell]) -> list[Cell]:
     Falls back to the next node when none is in sight (see module docstring).
     """
     if len(path) <= 2:
-        return [tuple(cell) for cell in path]
+        return [(row, col) for row, col in path]
     rows, cols = _as_arrays(path)
     return _cells(rows, cols, _greedy_kernel(np.asarray(blocked, dtype=np.bool_), rows, cols))
 
@@ -270,7 +270,7 @@ def prune_path(blocked: np.ndarray, path: Sequence[Cell], corridor: int = 2) -> 
     collinear interior nodes are removed.
     """
     if len(path) <= 2:
-        return [tuple(cell) for cell in path]
+        return [(row, col) for row, col in path]
     if corridor < 0:
         raise ValueError(f"corridor must be >= 0, got {corridor}")
     blocked = np.asarray(blocked, dtype=np.bool_)

@@ -30,9 +30,10 @@ def service_main(
     """Parse ``argv``, ``setup`` (validate everything up front), then ``run`` the service."""
     logging.basicConfig(level=logging.INFO, format=f"{service}: %(message)s", stream=sys.stderr)
     args = parser.parse_args(argv)
+    setup_errors: tuple[type[BaseException], ...] = (BusError, TopicError, *input_errors)
     try:
         prepared = setup(args)
-    except (BusError, TopicError, *input_errors) as err:
+    except setup_errors as err:
         return _fail(service, err, 2)
     try:
         return run(args, prepared)

@@ -350,6 +350,7 @@ def validate_scenario(
             scenario.detection_radius_m,
             f"must be <= {MAX_COORDINATE_M:g} m",
         )
+    start_as_given: object
     if start.cell is not None:
         if start.x is not None or start.y is not None:
             raise ScenarioError(
@@ -357,10 +358,10 @@ def validate_scenario(
             )
         _require_free_cell(grid, start.cell, "start.cell", source)
         x_m, y_m = grid.cell_center_xy(start.cell)
-        field, value = "start.cell", start.cell
+        start_field, start_as_given = "start.cell", start.cell
     elif start.x is not None and start.y is not None:
         x_m, y_m = start.x, start.y
-        field, value = "start", (start.x, start.y)
+        start_field, start_as_given = "start", (start.x, start.y)
     else:
         raise ScenarioError(
             source, "start", _start_value(start), "needs `cell` or both `x` and `y`"
@@ -368,8 +369,8 @@ def validate_scenario(
     if footprint_hits_grid(grid, x_m, y_m, radius_m):
         raise ScenarioError(
             source,
-            field,
-            value,
+            start_field,
+            start_as_given,
             f"robot footprint (radius {radius_m} m) touches a blocked cell or the map edge",
         )
     _require_free_cell(grid, scenario.goal.cell, "goal.cell", source)
