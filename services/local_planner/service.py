@@ -491,8 +491,8 @@ class LocalPlannerService:
             self.core.on_map(event.item)
         elif event.kind == "simulator":
             if not event.item and self.core.phase != "idle":
-                log.info("simulator gone: mission %d forgotten", self.core.mission)
-                self.core.reset()
+                log.info("simulator gone: mission %d and its goal forgotten", self.core.mission)
+                self.core.reset(keep_goal=False)  # a new simulator sends its goal
                 self._answered = None
                 self.inbox.clear_sensed()
                 self._reset_replan_backoff()
@@ -629,7 +629,7 @@ class LocalPlannerService:
             pause_s = max(backoff_s, PERMANENT_RETRY_S) if _is_permanent(reply) else backoff_s
             pause_s = min(pause_s, self.first_plan_patience_s - waited_s)
             if self.shutdown.wait(pause_s) or not self.simulator_alive.is_set():
-                self.core.reset()  # gave up: the next odometry starts again
+                self.core.reset(keep_goal=False)  # gave up: the world (and its goal) went
                 self._answered = None
                 return False
             backoff_s = min(MAX_BACKOFF_S, 2.0 * backoff_s)

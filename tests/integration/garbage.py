@@ -39,6 +39,7 @@ from common.messages import (
     MESSAGE_TYPES,
     ClockTick,
     GlobalPath,
+    GoalCancel,
     GroundTruth,
     LocalPlan,
     MapMsg,
@@ -46,6 +47,7 @@ from common.messages import (
     MessageError,
     MissionOutcome,
     MovingObstacle,
+    NavigationGoal,
     NavigationStatus,
     Odometry,
     PlanError,
@@ -123,6 +125,8 @@ def samples() -> dict[type[msgspec.Struct], msgspec.Struct]:
         NavigationStatus: NavigationStatus(
             stamp=T0, tick=3, status="following", reason="", replans=0, distance_to_goal_m=4.0
         ),
+        NavigationGoal: NavigationGoal(stamp=T0, goal_id="garbage", x=1.5, y=2.5),
+        GoalCancel: GoalCancel(stamp=T0, goal_id="garbage"),
         ClockTick: ClockTick(stamp=T0, tick=3, mode="lockstep"),
         ServiceStatus: ServiceStatus(
             stamp=T0, service="garbage", state="ready", counters={"published:x": 1}

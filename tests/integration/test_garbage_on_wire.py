@@ -173,7 +173,7 @@ def test_garbage_was_sent_on_every_key_while_the_mission_ran(garbage_run: Garbag
     )
     assert during >= 0.5, "the mission ended before most of the garbage was sent"
     assert set(report.sent) == set(garbage_keys(garbage_run.topics))
-    assert all(n >= 20 for n in report.sent.values()), report.sent
+    assert all(n >= 15 for n in report.sent.values()), report.sent  # GoalCancel: 19 kinds
 
 
 def test_every_service_stays_up_and_stops_cleanly(garbage_run: GarbageRun) -> None:

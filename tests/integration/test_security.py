@@ -44,6 +44,7 @@ from common.bus import (
 from common.messages import (
     MapMsg,
     MapUpdate,
+    NavigationGoal,
     NavigationStatus,
     Odometry,
     Time,
@@ -386,18 +387,19 @@ def test_only_the_local_planner_moves_the_robot_and_only_the_map_server_sets_the
         planner = stack.enter_context(open_session(_secure_options(profile, hub, "local_planner")))
         status_pub = stack.enter_context(Publisher(planner, topics.nav_status, NavigationStatus))
         command_pub = stack.enter_context(Publisher(planner, topics.cmd_vel, VelocityCommand))
+        goals = stack.enter_context(collect(planner, topics.goal, NavigationGoal))
         stack.enter_context(declare_alive(planner, topics, "local_planner"))
         probe = odoms.wait_for(lambda m: len(m) >= 1, WAIT_S)[0]
-        status_pub.publish(
-            NavigationStatus(
-                stamp=Time.now(),
-                tick=probe.tick,
-                status="ready",
-                reason="",
-                replans=0,
-                distance_to_goal_m=6.0,
-            )
-        )
+
+        def status(state: str, goal_id: str = "") -> NavigationStatus:
+            return NavigationStatus(
+                stamp=Time.now(), tick=probe.tick, status=state,  # type: ignore[arg-type]
+                reason="", replans=0, distance_to_goal_m=6.0, goal_id=goal_id,
+            )  # fmt: skip
+
+        status_pub.publish(status("idle"))  # has the probe, no goal yet: the simulator sends it
+        goal = goals.wait_for(lambda m: len(m) >= 1, WAIT_S)[0]
+        status_pub.publish(status("ready", goal.goal_id))
         start = odoms.wait_for(lambda m: any(o.tick >= 2 for o in m), WAIT_S)[-1]
 
         # 3. Every attacker puts commands, final statuses and maps for ~15 ticks.

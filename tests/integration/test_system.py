@@ -261,7 +261,7 @@ def test_antnav_up_exits_0_and_leaves_no_service_process_behind(tmp_path: Path) 
     log_dir = tmp_path / "logs"
     command = [
         sys.executable, "-m", "antnav.cli", "up", "--json", "--no-record", "--quiet",
-        "--scenario", "u-trap", "--lockstep", "--until-done",
+        "--scenario", "u-trap", "--lockstep",
         "--namespace", namespace, "--log-dir", str(log_dir),
     ]  # fmt: skip
     result = subprocess.run(command, cwd=REPO, capture_output=True, text=True, timeout=300)
