@@ -33,7 +33,11 @@ def lower_layer_modules() -> list[Path]:
 
 def test_the_walk_finds_the_services_entry_points() -> None:
     modules = {path.relative_to(REPO).as_posix() for path in lower_layer_modules()}
-    assert {"services/simulator/__main__.py", "sim/scenario.py", "common/grid.py"} <= modules
+    assert {
+        "services/simulator/__main__.py",
+        "sim/scenario/__init__.py",
+        "common/grid.py",
+    } <= modules
 
 
 def test_the_check_sees_an_import_inside_a_function(tmp_path: Path) -> None:

@@ -1,0 +1,187 @@
+"""The checks a scenario's types cannot express: map choice, cells on the map and free,
+routes, robot limits, timing and the bounds messages carry (:mod:`sim.scenario.limits`)."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import msgspec
+
+from common.grid import Cell, OccupancyGrid
+from common.messages import MAX_ANGLE_RAD, MAX_COORDINATE_M, MAX_SPEED_MPS, MIN_CELL_SIZE_M
+from common.robot import MIN_RADIUS_M, RobotLimits
+from sim.collision import footprint_hits_grid
+from sim.scenario.errors import ScenarioError
+from sim.scenario.file_format import Scenario, StartSpec
+from sim.scenario.limits import MAX_CONTROL_PERIOD_S, MAX_ROBOT_LIMIT, MAX_TICKS
+from sim.scenario.static_map import scenario_grid
+
+
+def validate_scenario(
+    scenario: Scenario, *, source: str, grid: OccupancyGrid | None = None
+) -> None:
+    """Checks the types cannot express: map choice, cells on the map and free, routes, limits."""
+    _validate_robot(scenario.robot, source)
+    _validate_timing(scenario, source)
+    grid = grid if grid is not None else scenario_grid(scenario, source=source)
+    _validate_extent(grid, scenario, source)
+    radius_m = scenario.robot.radius_m
+    start = scenario.start
+    _require_within(start.theta_rad, MAX_ANGLE_RAD, "start.theta_rad", source)
+    if scenario.detection_radius_m > MAX_COORDINATE_M:
+        raise ScenarioError(
+            source,
+            "detection_radius_m",
+            scenario.detection_radius_m,
+            f"must be <= {MAX_COORDINATE_M:g} m",
+        )
+    start_as_given: object
+    if start.cell is not None:
+        if start.x is not None or start.y is not None:
+            raise ScenarioError(
+                source, "start", _start_value(start), "give `cell` or `x`/`y`, not both"
+            )
+        _require_free_cell(grid, start.cell, "start.cell", source)
+        x_m, y_m = grid.cell_center_xy(start.cell)
+        start_field, start_as_given = "start.cell", start.cell
+    elif start.x is not None and start.y is not None:
+        x_m, y_m = start.x, start.y
+        start_field, start_as_given = "start", (start.x, start.y)
+    else:
+        raise ScenarioError(
+            source, "start", _start_value(start), "needs `cell` or both `x` and `y`"
+        )
+    if footprint_hits_grid(grid, x_m, y_m, radius_m):
+        raise ScenarioError(
+            source,
+            start_field,
+            start_as_given,
+            f"robot footprint (radius {radius_m} m) touches a blocked cell or the map edge",
+        )
+    _require_free_cell(grid, scenario.goal.cell, "goal.cell", source)
+    for i, added in enumerate(scenario.added_cells):
+        for j, cell in enumerate(added.cells):
+            field = f"added_cells[{i}].cells[{j}]"
+            _require_on_map(grid, cell, field, source)
+            if grid.blocked[cell]:
+                raise ScenarioError(source, field, cell, "is already blocked on the static map")
+    for i, obstacle in enumerate(scenario.moving_obstacles):
+        prefix = f"moving_obstacles[{i}]"
+        if (obstacle.route is None) == (obstacle.route_cells is None):
+            given = {"route": obstacle.route, "route_cells": obstacle.route_cells}
+            raise ScenarioError(
+                source, prefix, given, "give exactly one of `route` or `route_cells`"
+            )
+        _require_within(obstacle.speed_mps, MAX_SPEED_MPS, f"{prefix}.speed_mps", source)
+        _require_within(obstacle.size_m, MAX_COORDINATE_M, f"{prefix}.size_m", source)
+        _require_within(
+            obstacle.phase_s, MAX_TICKS * MAX_CONTROL_PERIOD_S, f"{prefix}.phase_s", source
+        )
+        name = "route" if obstacle.route is not None else "route_cells"
+        waypoints = obstacle.route if obstacle.route is not None else obstacle.route_cells
+        assert waypoints is not None
+        for j, point in enumerate(obstacle.route or []):
+            for axis, value in zip("xy", point, strict=True):
+                _require_within(value, MAX_COORDINATE_M, f"{prefix}.route[{j}].{axis}", source)
+        if len(waypoints) < 2:
+            raise ScenarioError(
+                source, f"{prefix}.{name}", waypoints, "a route needs at least 2 waypoints"
+            )
+        if obstacle.route_cells is not None:
+            for j, cell in enumerate(obstacle.route_cells):
+                _require_on_map(grid, cell, f"{prefix}.route_cells[{j}]", source)
+
+
+def _start_value(start: StartSpec) -> dict[str, Any]:
+    return {k: v for k, v in msgspec.structs.asdict(start).items() if v is not None}
+
+
+def _validate_robot(robot: RobotLimits, source: str) -> None:
+    for name in (
+        "max_speed_mps",
+        "max_yaw_rate_rps",
+        "accel_mps2",
+        "decel_mps2",
+        "yaw_accel_rps2",
+        "radius_m",
+    ):
+        value = getattr(robot, name)
+        if value < 0:
+            raise ScenarioError(source, f"robot.{name}", value, "must be >= 0")
+        if value > MAX_ROBOT_LIMIT:
+            raise ScenarioError(source, f"robot.{name}", value, f"must be <= {MAX_ROBOT_LIMIT:g}")
+    if 0.0 < robot.radius_m < MIN_RADIUS_M:
+        raise ScenarioError(
+            source,
+            "robot.radius_m",
+            robot.radius_m,
+            f"must be 0 (a point robot) or >= {MIN_RADIUS_M:g} m",
+        )
+    if abs(robot.min_speed_mps) > MAX_ROBOT_LIMIT:
+        raise ScenarioError(
+            source,
+            "robot.min_speed_mps",
+            robot.min_speed_mps,
+            f"must be within ±{MAX_ROBOT_LIMIT:g}",
+        )
+    if robot.min_speed_mps > robot.max_speed_mps:
+        raise ScenarioError(
+            source,
+            "robot.min_speed_mps",
+            robot.min_speed_mps,
+            f"must be <= robot.max_speed_mps ({robot.max_speed_mps})",
+        )
+
+
+def _validate_timing(scenario: Scenario, source: str) -> None:
+    period_s = scenario.control_period_s
+    if period_s > MAX_CONTROL_PERIOD_S:
+        raise ScenarioError(
+            source, "control_period_s", period_s, f"must be <= {MAX_CONTROL_PERIOD_S:g} s"
+        )
+    ticks = scenario.time_limit_s / period_s
+    if ticks > MAX_TICKS:
+        raise ScenarioError(
+            source,
+            "time_limit_s",
+            scenario.time_limit_s,
+            f"is {ticks:.3g} control ticks of {period_s:g} s; a scenario lasts at most "
+            f"{MAX_TICKS} ticks",
+        )
+
+
+def _validate_extent(grid: OccupancyGrid, scenario: Scenario, source: str) -> None:
+    """The map must fit inside the coordinates messages carry (``±MAX_COORDINATE_M``), with
+    cells no smaller than :data:`~common.messages.MIN_CELL_SIZE_M`."""
+    if grid.cell_size_m < MIN_CELL_SIZE_M:
+        raise ScenarioError(
+            source, "map.cell_size_m", grid.cell_size_m, f"must be >= {MIN_CELL_SIZE_M:g} m"
+        )
+    reach_m = max(abs(grid.origin_xy_m[0]), abs(grid.origin_xy_m[1])) + (
+        max(grid.rows, grid.cols) * grid.cell_size_m
+    )
+    if reach_m > MAX_COORDINATE_M:
+        raise ScenarioError(
+            source,
+            "map.cell_size_m",
+            scenario.map.cell_size_m if scenario.map.cell_size_m is not None else grid.cell_size_m,
+            f"a {grid.rows}×{grid.cols} map of these cells reaches beyond ±{MAX_COORDINATE_M:g} m",
+        )
+
+
+def _require_within(value: float, limit: float, field: str, source: str) -> None:
+    if abs(value) > limit:
+        raise ScenarioError(source, field, value, f"must be within ±{limit:g}")
+
+
+def _require_on_map(grid: OccupancyGrid, cell: Cell, field: str, source: str) -> None:
+    if not grid.contains(cell):
+        raise ScenarioError(
+            source, field, cell, f"off the map (rows 0..{grid.rows - 1}, cols 0..{grid.cols - 1})"
+        )
+
+
+def _require_free_cell(grid: OccupancyGrid, cell: Cell, field: str, source: str) -> None:
+    _require_on_map(grid, cell, field, source)
+    if grid.blocked[cell]:
+        raise ScenarioError(source, field, cell, "is a blocked cell")
