@@ -1,0 +1,122 @@
+"""Foxglove's view of a recording: antnav messages drawn as Foxglove well-known messages.
+
+:class:`VizBridge` turns the messages Foxglove can show (:data:`VIZ_TYPES`) into
+messages on ``/viz/...`` channels, written beside the bus messages they come from.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+from common import foxglove
+from common.grid import OccupancyGrid
+from common.messages import (
+    GlobalPath,
+    GroundTruth,
+    LocalPlan,
+    MapMsg,
+    MapUpdate,
+    Odometry,
+    SensedObstaclesMsg,
+    msg_to_grid,
+)
+from common.topics import ROBOT_TOPICS, Topics
+
+VIZ_MAP = "/viz/map"
+VIZ_GLOBAL_PATH = "/viz/global_path"
+VIZ_PRUNED_PATH = "/viz/pruned_path"
+VIZ_LOCAL_PLAN = "/viz/local_plan"
+VIZ_SCENE = "/viz/scene"
+VIZ_SENSED = "/viz/sensed"
+VIZ_TF = "/viz/tf"
+VIZ_PREFIX = "/viz/"
+"""Foxglove channels start with ``/``; bus keys never do, so the two cannot collide."""
+
+
+@dataclass(frozen=True)
+class VizOptions:
+    """What the Foxglove scene needs that no message carries."""
+
+    robot_radius_m: float = 0.2
+    """Radius the robot is drawn with (a point robot is still drawn)."""
+    detection_radius_m: float | None = None
+    """Radius of the sensor's detection circle around the true pose; None draws none."""
+
+
+VizMessage = tuple[str, str, dict[str, Any]]
+"""``(foxglove topic, schema name, message)``."""
+
+
+class VizBridge:
+    """Turns antnav messages into Foxglove messages; keeps the latest map for cell → metre.
+
+    Entities carry the robot's name (``robot/global_path`` ...) so several
+    robots share the ``/viz`` channels; the transform's child frame is
+    ``base_link`` for ``topics.robot`` and ``{robot}/base_link`` for others.
+    Viz messages are stamped with the receive time, the clock Foxglove plays
+    the recording by.  Not thread-safe: the caller serialises calls.
+    """
+
+    def __init__(self, topics: Topics, options: VizOptions | None = None) -> None:
+        self.topics = topics
+        self.options = options or VizOptions()
+        self.grid: OccupancyGrid | None = None
+        self.revision: int | None = None
+
+    def convert(self, topic_name: str, key: str, msg: Any, stamp: int) -> list[VizMessage]:
+        """The Foxglove messages for one decoded antnav message (empty if none apply)."""
+        robot = self._robot_of(key) if topic_name in ROBOT_TOPICS else ""
+        if isinstance(msg, MapMsg):
+            self.grid, self.revision = msg_to_grid(msg), msg.revision
+            return [(VIZ_MAP, foxglove.GRID, foxglove.occupancy_grid(self.grid, stamp))]
+        if isinstance(msg, MapUpdate):
+            if self.grid is None or self.revision is None or msg.revision != self.revision + 1:
+                return []  # missed an update: wait for the next whole map
+            blocked = self.grid.blocked.copy()
+            for row, col in msg.removed:
+                if 0 <= row < self.grid.rows and 0 <= col < self.grid.cols:
+                    blocked[row, col] = False
+            cleared = OccupancyGrid(
+                blocked, self.grid.cell_size_m, self.grid.origin_xy_m, self.grid.source
+            )
+            self.grid, self.revision = cleared.with_blocked(list(msg.added)), msg.revision
+            return [(VIZ_MAP, foxglove.GRID, foxglove.occupancy_grid(self.grid, stamp))]
+        if isinstance(msg, GlobalPath):
+            if self.grid is None:
+                return []
+            full, pruned = foxglove.global_path_scenes(msg, self.grid, stamp, robot)
+            return [
+                (VIZ_GLOBAL_PATH, foxglove.SCENE_UPDATE, full),
+                (VIZ_PRUNED_PATH, foxglove.SCENE_UPDATE, pruned),
+            ]
+        if isinstance(msg, LocalPlan):
+            scene = foxglove.local_plan_scene(msg, stamp, robot)
+            return [(VIZ_LOCAL_PLAN, foxglove.SCENE_UPDATE, scene)]
+        if isinstance(msg, GroundTruth):
+            scene = foxglove.ground_truth_scene(
+                msg,
+                self.grid,
+                stamp,
+                robot=robot,
+                robot_radius_m=self.options.robot_radius_m,
+                detection_radius_m=self.options.detection_radius_m,
+            )
+            return [(VIZ_SCENE, foxglove.SCENE_UPDATE, scene)]
+        if isinstance(msg, SensedObstaclesMsg):
+            scene = foxglove.sensed_scene(msg, self.grid, stamp, robot)
+            return [(VIZ_SENSED, foxglove.SCENE_UPDATE, scene)]
+        if isinstance(msg, Odometry):
+            child = foxglove.ROBOT_FRAME
+            if robot != self.topics.robot:
+                child = f"{robot}/{foxglove.ROBOT_FRAME}"
+            transform = foxglove.odometry_transform(msg, stamp, child)
+            return [(VIZ_TF, foxglove.FRAME_TRANSFORM, transform)]
+        return []
+
+    def _robot_of(self, key: str) -> str:
+        return key[len(self.topics.namespace) + 1 :].split("/", 1)[0]
+
+
+VIZ_TYPES = (MapMsg, MapUpdate, GlobalPath, LocalPlan, GroundTruth, SensedObstaclesMsg, Odometry)
+"""The message types :class:`VizBridge` draws."""
