@@ -21,10 +21,14 @@ from __future__ import annotations
 import argparse
 import sys
 from collections.abc import Sequence
+from typing import TYPE_CHECKING
 
 from common.arguments import non_negative_int, positive_float
 from common.bus import BusOptions, add_bus_arguments, options_from_args
 from common.service_main import service_main
+
+if TYPE_CHECKING:
+    from services.local_planner.core import LocalPlannerSettings
 
 SERVICE = "local_planner"
 
@@ -88,8 +92,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    from services.local_planner.process import run
     from services.local_planner.robot_file import RobotFileError
-    from services.local_planner.service import run
     from sim.scenario import ScenarioError
 
     return service_main(
@@ -98,7 +102,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     )  # fmt: skip
 
 
-def _setup(args: argparse.Namespace) -> tuple[BusOptions, object]:
+def _setup(args: argparse.Namespace) -> tuple[BusOptions, LocalPlannerSettings]:
     """Bus options and the planner settings (no standing goal: goals come from the bus)."""
     from services.local_planner.core import LocalPlannerSettings
     from services.local_planner.robot_file import RobotFile, load_robot_file

@@ -13,32 +13,19 @@ stream — the one a recording holds:
 * a sensor reading is kept until the odometry of its tick;
 * an odometry of tick ``k`` waits briefly for the reading of tick ``k`` if it
   has not come yet, goes to the core, and a plan request the core returns is
-  asked synchronously on ``{ns}/plan`` (``--plan-timeout-s``).  The first plan
-  of a mission is asked again, with a back-off up to 1 s, until it is adopted
-  (no tick is answered meanwhile).  A failed replan (the global planner is
-  down, frozen or slow) is asked again after the same back-off while the robot
-  brakes.  Every mission ends, though (issue 9): a permanent error
-  (``bad_cell``, ``no_path``, ``too_large``, ``bad_parameter``, ``bad_request``)
-  is asked at most 3 times, at least 0.5 s apart, a replan's ``no_path`` not
-  again; a transient failure (no global planner answered, no answer in time,
-  ``no_map``) for at most 30 s for the first plan (``first_plan_patience_s``)
-  and 120 s for replans (``replan_patience_s``); then the mission ends with
-  ``NavigationStatus(status="stuck")`` whose reason names the error (``first
-  plan failed: bad_cell: start cell (8, 1) is blocked (map revision 1) (3
-  attempts)``, ``first plan failed: no global planner answered for 30 s (34
-  attempts)``), and the simulator turns it into the MissionOutcome — for a
-  first plan, the status of the probe tick, which it waits for.  The clock's
-  mode (``{ns}/clock``) decides how a tick inside a replan's back-off is
-  answered: in lockstep it waits out the back-off and asks (the simulator
-  waits too, so simulated time advances one tick per attempt instead of
-  racing to the time limit while the global planner is away); in realtime,
-  or before any clock message, it is answered at once, braking, without asking
-  (a late answer would make the braking late).  Then ``VelocityCommand``,
-  ``LocalPlan`` and ``NavigationStatus`` are published, in this order;
+  asked synchronously on ``{ns}/plan`` (``--plan-timeout-s``), again and again
+  within bounds (:mod:`services.local_planner.plan_asking`: every mission ends).
+  Then ``VelocityCommand``, ``LocalPlan`` and ``NavigationStatus`` are published,
+  in this order;
+* a goal (``{ns}/{robot}/goal``, from any session) goes to the core
+  (:mod:`services.local_planner.goals`): the statuses of a preempted goal are
+  published at once, and a goal that came while idle starts from the newest
+  odometry; a cancel likewise;
 * when several odometry messages are queued (the planner fell behind:
   realtime, or a lockstep deadline passed) only the newest is handled;
-* when the simulator's liveliness token disappears the mission is forgotten
-  (nothing is commanded); the next odometry starts a new one, as does a tick 0.
+* when the simulator's liveliness token disappears the mission and its goal are
+  forgotten (nothing is commanded; a new simulator sends its goal); a tick 0 starts
+  the goal again in a new world.
 
 ``ServiceStatus`` on ``{ns}/status/local_planner`` twice a second carries the
 bus counters plus ``missions``, ``missions_stuck`` (ended ``stuck`` here: no path,
@@ -46,20 +33,17 @@ a plan that kept failing, no progress), ``plan_requests``, ``plan_failures``,
 ``plans_other_algorithm`` (answered by another algorithm than asked: the global
 planner's A* fallback on a large map), ``replans_deferred`` (ticks answered
 without asking, during a back-off),
-``odometry_skipped``, ``ticks_answered`` and ``errors`` (messages the core
-could not use: logged at most once a second per kind, never fatal).
+``odometry_skipped``, ``ticks_answered``, ``goals_received``, ``goals_repeated`` and
+``errors`` (messages the core could not use: logged at most once a second per kind,
+never fatal).
 """
 
 from __future__ import annotations
 
-import argparse
 import logging
 import math
 import threading
 import time
-from collections import deque
-from collections.abc import Callable
-from dataclasses import dataclass
 from typing import Any
 
 import zenoh
@@ -68,45 +52,36 @@ from common.bus import (
     IMPLAUSIBLE,
     WARNING_PERIOD_S,
     BusCounters,
-    BusOptions,
     Publisher,
     TokenHolders,
     TypedSubscriber,
-    declare_alive,
-    describe,
-    install_signal_handlers,
-    open_session,
 )
 from common.messages import (
     ClockTick,
     GoalCancel,
     LocalPlan,
     MapMsg,
-    MessageError,
     NavigationGoal,
     NavigationStatus,
     Odometry,
-    PlanError,
-    PlanRequest,
-    PlanResultMsg,
     SensedObstaclesMsg,
-    ServiceStatus,
-    Time,
     VelocityCommand,
-    decode,
-    encode,
 )
-from common.qos import QUERY_QOS
 from common.topics import Topics
 from services.local_planner.core import (
-    FIRST_PLAN_FAILED,
-    PERMANENT_PLAN_ERRORS,
-    REPLAN_FAILED,
     LocalPlannerCore,
     LocalPlannerSettings,
-    PlanReply,
     TickOutputs,
 )
+from services.local_planner.inbox import Event, Inbox
+from services.local_planner.plan_asking import (
+    FIRST_BACKOFF_S,
+    FIRST_PLAN_PATIENCE_S,
+    REPLAN_PATIENCE_S,
+    PlanAsking,
+)
+from services.local_planner.plan_queries import fetch_map, query_plan
+from services.local_planner.warm_up import warm_up
 
 SERVICE = "local_planner"
 SIMULATOR = "simulator"
@@ -120,192 +95,15 @@ MAP_QUERY_TIMEOUT_S = 1.0
 MAP_RETRY_S = 0.5
 SENSED_WAIT_S = 0.25
 """How long an odometry waits for the sensor reading of its tick (it normally came first)."""
-FIRST_BACKOFF_S = 0.05
-MAX_BACKOFF_S = 1.0
-"""Back-off between attempts at a plan (a mission's first, or a replan): 0.05 s doubling
-up to 1 s, below the lockstep simulator's default 2 s deadline per tick."""
-PERMANENT_RETRY_S = 0.5
-"""After a permanent error (``core.PERMANENT_PLAN_ERRORS``) the next attempt waits at least
-this long: the map server polls its file every 0.5 s, so a map change on its way arrives
-before the mission gives up (``core.PERMANENT_ATTEMPTS`` attempts, about 1 s)."""
-FIRST_PLAN_PATIENCE_S = 30.0
-"""How long a mission's first plan is asked again while it fails transiently (no answer,
-``no_map``) before the mission ends ``stuck``: half the simulator's 60 s probe deadline."""
-REPLAN_PATIENCE_S = 120.0
-"""The same for replans failing one after the other (the robot brakes meanwhile): longer,
-for a global planner that crashed is restarted (``antnav up --restart``), which takes
-seconds, on a loaded machine tens of them."""
 WAITING_LOG_PERIOD_S = 5.0
 
 log = logging.getLogger("antnav.local_planner")
 
 
-# --- warming up ----------------------------------------------------------------------
-
-
-def warm_up(settings: LocalPlannerSettings) -> None:
-    """Compile (or load) every DWA kernel, then run a few Navigator steps on a tiny map
-    with a moving obstacle in range, so the first real tick is not a compilation."""
-    import numpy as np
-
-    from common.grid import OccupancyGrid
-    from common.obstacles import MovingObstacleEstimate, SensedObstacles
-    from common.robot import Pose
-    from services.local_planner.dwa import warm_up as warm_up_dwa
-    from services.local_planner.navigator import Navigator
-
-    warm_up_dwa()
-    blocked = np.zeros((3, 6), dtype=np.bool_)
-    blocked[0, 3] = True
-    grid = OccupancyGrid(blocked)
-    navigator = Navigator(grid, (1, 5), settings.limits, settings.dwa_config())
-    navigator.set_global_path([(1, c) for c in range(6)], 0.0)
-    pose = Pose(*grid.cell_center_xy((1, 0)), 0.0)
-    moving = [MovingObstacleEstimate(0, 4.5, 0.5, -0.3, 0.0, "square", 0.3)]
-    for k in range(3):
-        sensed = SensedObstacles(time_s=0.1 * k, cells=[(2, 2)], moving=moving)
-        command = navigator.step(pose, 0.1 * k, sensed)
-        pose = Pose(pose.x, pose.y, pose.theta, command.v_mps, command.w_rps)
-
-
-# --- the inbox ---------------------------------------------------------------------------
-
-
-@dataclass(frozen=True)
-class Event:
-    """One thing for the main loop: a message (``map``/``odom``) or a liveliness change."""
-
-    kind: str
-    item: Any
-
-
-class Inbox:
-    """What the Zenoh callbacks hand to the main thread, in arrival order."""
-
-    def __init__(self) -> None:
-        self._events: deque[Event] = deque()
-        self._changed = threading.Condition()
-        self._sensed: dict[int, SensedObstaclesMsg] = {}
-
-    def put(self, kind: str, item: Any) -> None:
-        with self._changed:
-            self._events.append(Event(kind, item))
-            self._changed.notify_all()
-
-    def put_sensed(self, msg: SensedObstaclesMsg) -> None:
-        with self._changed:
-            self._sensed[msg.tick] = msg
-            if len(self._sensed) > 64:
-                del self._sensed[min(self._sensed)]
-            self._changed.notify_all()
-
-    def get(self, timeout_s: float) -> Event | None:
-        with self._changed:
-            if not self._changed.wait_for(lambda: bool(self._events), timeout=timeout_s):
-                return None
-            return self._events.popleft()
-
-    def newer_odometry_queued(self, accept: Callable[[Any], bool] = lambda _: True) -> bool:
-        """Whether an odometry that ``accept`` takes is queued."""
-        with self._changed:
-            return any(event.kind == "odom" and accept(event.item) for event in self._events)
-
-    def goal_queued(self) -> bool:
-        """Whether a goal or a cancel waits (it may end the mission being planned)."""
-        with self._changed:
-            return any(event.kind in ("goal", "cancel") for event in self._events)
-
-    def wait_for_odometry(self, timeout_s: float) -> bool:
-        """Whether an odometry is (or within ``timeout_s`` gets) queued."""
-        with self._changed:
-            return self._changed.wait_for(
-                lambda: any(event.kind == "odom" for event in self._events), timeout=timeout_s
-            )
-
-    def take_sensed(self, tick: int, timeout_s: float) -> SensedObstaclesMsg | None:
-        """The reading of ``tick``, waiting up to ``timeout_s`` for it; older ones are dropped."""
-        with self._changed:
-            self._changed.wait_for(lambda: tick in self._sensed, timeout=timeout_s)
-            msg = self._sensed.pop(tick, None)
-            for old in [t for t in self._sensed if t < tick]:
-                del self._sensed[old]
-            return msg
-
-    def clear_sensed(self) -> None:
-        with self._changed:
-            self._sensed.clear()
-
-
-# --- plan queries ------------------------------------------------------------------------
-
-
-def query_plan(
-    session: zenoh.Session,
-    topics: Topics,
-    request: PlanRequest,
-    timeout_s: float,
-    planners: TokenHolders | None = None,
-) -> PlanReply:
-    """Ask ``{ns}/plan``; the PlanResultMsg or PlanError answering ``request``, else None.
-
-    With ``planners``, only a reply from a holder of the global planner's token counts.
-    """
-    replies = session.get(
-        topics.plan,
-        payload=encode(request),
-        timeout=timeout_s,
-        congestion_control=QUERY_QOS.congestion_control,
-        priority=QUERY_QOS.priority,
-        express=QUERY_QOS.express,
-    )
-    for reply in replies:
-        if planners is not None and not planners.replied(reply):
-            log.warning("ignored an answer to plan %s from a session that is not the "
-                        "global planner", request.request_id)  # fmt: skip
-            continue
-        try:
-            if reply.ok is not None:
-                result = decode(reply.ok.payload.to_bytes(), PlanResultMsg)
-                if result.request_id == request.request_id:
-                    return result
-            elif reply.err is not None:
-                error = decode(reply.err.payload.to_bytes(), PlanError)
-                if error.request_id in (request.request_id, ""):
-                    return error
-        except MessageError as err:
-            log.warning("unreadable answer to plan request %s: %s", request.request_id, err)
-    return None
-
-
-def fetch_map(
-    session: zenoh.Session,
-    topics: Topics,
-    timeout_s: float,
-    servers: TokenHolders | None = None,
-) -> MapMsg | None:
-    """The latched map from ``{ns}/map``'s queryable, or None when nobody answered.
-
-    With ``servers``, only a reply from a holder of the map server's token counts.
-    """
-    for reply in session.get(topics.map, timeout=timeout_s):
-        if reply.ok is None or (servers is not None and not servers.replied(reply)):
-            continue
-        try:
-            return decode(reply.ok.payload.to_bytes(), MapMsg)
-        except MessageError as err:
-            log.warning("unreadable map reply: %s", err)
-    return None
-
-
-def _is_permanent(reply: PlanReply) -> bool:
-    """Whether ``reply`` is an error that asking the same again cannot escape."""
-    return isinstance(reply, PlanError) and reply.code in PERMANENT_PLAN_ERRORS
-
-
 # --- the service -------------------------------------------------------------------------
 
 
-class LocalPlannerService:
+class LocalPlannerService(PlanAsking):
     """The main loop around one :class:`LocalPlannerCore` (runs on the calling thread)."""
 
     def __init__(
@@ -367,7 +165,7 @@ class LocalPlannerService:
         """An odometry tick refused as too far ahead: the next one may confirm it."""
         self._answered: TickOutputs | None = None
         """What the last answered tick published."""
-        self._subscribers = [
+        self._subscribers: list[TypedSubscriber[Any]] = [
             TypedSubscriber(
                 session,
                 topics.map,
@@ -596,119 +394,6 @@ class LocalPlannerService:
                         status.reason)  # fmt: skip
         self._publish(outputs)
 
-    def _first_plan(self, request: PlanRequest) -> bool:
-        """Ask a mission's first plan until it is adopted or the mission ends; False when
-        the service gave up instead (shutdown, or the simulator went): mission forgotten.
-
-        A permanent error ends the mission in the core after ``PERMANENT_ATTEMPTS``
-        (asked again after at least :data:`PERMANENT_RETRY_S`, so a map update on its
-        way can arrive); a transient failure is asked again with the back-off until
-        ``first_plan_patience_s`` have passed since the first attempt, then the mission
-        ends ``stuck`` with the last failure as its reason.
-        """
-        began = time.monotonic()
-        backoff_s = FIRST_BACKOFF_S
-        attempts = 0
-        next_request: PlanRequest | None = request
-        while next_request is not None:
-            reply = self._ask(next_request)
-            attempts += 1
-            if self.core.on_plan(reply) or self.core.phase != "planning":
-                return True
-            waited_s = time.monotonic() - began
-            if waited_s >= self.first_plan_patience_s:
-                self.core.end_mission(
-                    f"{FIRST_PLAN_FAILED}: {self._last_failure} for {waited_s:.0f} s "
-                    f"({attempts} attempts)",
-                    "planner_unavailable",
-                )
-                return True
-            self._publish(self.core.outputs())  # "first plan failed (…)" for whoever watches
-            if self.inbox.goal_queued():  # a new goal or a cancel decides (handled next)
-                return False
-            pause_s = max(backoff_s, PERMANENT_RETRY_S) if _is_permanent(reply) else backoff_s
-            pause_s = min(pause_s, self.first_plan_patience_s - waited_s)
-            if self.shutdown.wait(pause_s) or not self.simulator_alive.is_set():
-                self.core.reset(keep_goal=False)  # gave up: the world (and its goal) went
-                self._answered = None
-                return False
-            backoff_s = min(MAX_BACKOFF_S, 2.0 * backoff_s)
-            next_request = self.core.retry_first_plan()
-        return True
-
-    def _replan(self, request: PlanRequest) -> None:
-        """Ask a replan once (this tick).  Adopted: the back-off starts again.  Failed:
-        the core ends the mission on ``no_path`` or the ``PERMANENT_ATTEMPTS``-th
-        permanent error; otherwise the next attempt waits out the back-off (at least
-        :data:`PERMANENT_RETRY_S` after a permanent error), and once replans have failed
-        for ``replan_patience_s`` the mission ends ``stuck``."""
-        reply = self._ask(request)
-        if self.core.on_plan(reply):
-            self._reset_replan_backoff()
-            return
-        if self.core.phase == "done":
-            return
-        now = time.monotonic()
-        if self._replan_failing_since is None:
-            self._replan_failing_since = now
-        self._replan_attempts += 1
-        failing_s = now - self._replan_failing_since
-        if failing_s >= self.replan_patience_s:
-            self.core.end_mission(
-                f"{REPLAN_FAILED}: {self._last_failure} for {failing_s:.0f} s "
-                f"({self._replan_attempts} attempts)",
-                "planner_unavailable",
-            )
-            return
-        self._replan_failed(permanent=_is_permanent(reply))
-
-    def _replan_due(self) -> bool:
-        """Whether to ask the pending replan now.  Inside the back-off after a failed one:
-        in lockstep wait it out (unless a newer odometry comes first), else no."""
-        if self._replan_retry_at is None:
-            return True
-        remaining_s = self._replan_retry_at - time.monotonic()
-        if remaining_s <= 0:
-            return True
-        if self.clock_mode != "lockstep":
-            return False
-        return not self.inbox.wait_for_odometry(remaining_s) and not self.shutdown.is_set()
-
-    def _replan_failed(self, *, permanent: bool) -> None:
-        pause_s = self._replan_backoff_s
-        if permanent:
-            pause_s = max(pause_s, PERMANENT_RETRY_S)
-        self._replan_retry_at = time.monotonic() + pause_s
-        self._replan_backoff_s = min(MAX_BACKOFF_S, 2.0 * self._replan_backoff_s)
-
-    def _reset_replan_backoff(self) -> None:
-        self._replan_retry_at = None
-        self._replan_backoff_s = FIRST_BACKOFF_S
-        self._replan_failing_since = None
-        self._replan_attempts = 0
-
-    def _ask(self, request: PlanRequest) -> PlanReply:
-        self.stats["plan_requests"] += 1
-        began = time.perf_counter()
-        reply = query_plan(self.session, self.topics, request, self.plan_timeout_s, self.planners)
-        if not isinstance(reply, PlanResultMsg):
-            self.stats["plan_failures"] += 1
-            why = (
-                f"{reply.code}: {reply.message}"
-                if isinstance(reply, PlanError)
-                else f"no answer within {self.plan_timeout_s:g} s"
-                if time.perf_counter() - began >= self.plan_timeout_s
-                else "no global planner answered"
-            )
-            self._last_failure = why
-            log.warning("plan %s failed after %.2f s: %s", request.request_id,
-                        time.perf_counter() - began, why)  # fmt: skip
-        elif reply.algorithm != request.algorithm:
-            self.stats["plans_other_algorithm"] += 1
-            log.info("plan %s: %s asked, %s answered (the global planner fell back)",
-                     request.request_id, request.algorithm, reply.algorithm)  # fmt: skip
-        return reply
-
     def _publish(self, outputs: TickOutputs) -> None:
         if outputs.command is not None:
             self._answered = outputs
@@ -728,88 +413,4 @@ class LocalPlannerService:
             publisher.undeclare()
 
 
-def run(args: argparse.Namespace, options: BusOptions, settings: LocalPlannerSettings) -> int:
-    """Serve until SIGINT/SIGTERM; the exit status."""
-    topics = options.topics
-    shutdown = install_signal_handlers()
-    began = time.perf_counter()
-    with open_session(options) as session:
-        counters = BusCounters()
-        status_pub = Publisher(session, topics.status(SERVICE), ServiceStatus, counters=counters)
-        service = LocalPlannerService(
-            session,
-            topics,
-            settings,
-            plan_timeout_s=args.plan_timeout_s,
-            shutdown=shutdown,
-            counters=counters,
-            # --first-plan-patience-s / --replan-patience-s, where the parser has them
-            first_plan_patience_s=getattr(args, "first_plan_patience_s", FIRST_PLAN_PATIENCE_S),
-            replan_patience_s=getattr(args, "replan_patience_s", REPLAN_PATIENCE_S),
-        )
-        state = ["starting"]
-
-        def publish_status() -> None:
-            status_pub.publish(
-                ServiceStatus(
-                    stamp=Time.now(),
-                    service=SERVICE,
-                    state=state[0],  # type: ignore[arg-type]
-                    counters=service.status_counters(),
-                )
-            )
-
-        reporter = _Periodic(STATUS_PERIOD_S, publish_status, shutdown)
-        reporter.start()
-        try:
-            if not service.wait_for_map():
-                return 0
-            warm_began = time.perf_counter()
-            warm_up(settings)
-            log.info("DWA kernels ready in %.2f s", time.perf_counter() - warm_began)
-            with declare_alive(session, topics, SERVICE):
-                state[0] = "ready"
-                log.info(
-                    "%s DWA, %s plans (seed %d), goals on %s, ready %.2f s after start (%s)",
-                    settings.variant, settings.algorithm, settings.seed, topics.goal,
-                    time.perf_counter() - began, describe(options),
-                )  # fmt: skip
-                publish_status()
-                service.run()
-        finally:
-            # The last word, with the final counters, on every way out (a signal while
-            # waiting for the map too): after the periodic reporter, before the close.
-            reporter.stop()
-            state[0] = "stopping"
-            try:
-                publish_status()
-            except Exception:
-                log.exception("could not publish the final service status")
-            service.close()
-            status_pub.undeclare()
-    return 0
-
-
-class _Periodic(threading.Thread):
-    """Calls ``action`` every ``period_s`` until stopped (a daemon thread)."""
-
-    def __init__(self, period_s: float, action: Callable[[], None], shutdown: threading.Event):
-        super().__init__(name="status", daemon=True)
-        self._period_s = period_s
-        self._action = action
-        self._stop_event = threading.Event()
-        self._shutdown = shutdown
-
-    def run(self) -> None:
-        while not self._stop_event.wait(self._period_s):
-            try:
-                self._action()
-            except Exception:  # the status line must never take the service down
-                log.exception("could not publish the service status")
-
-    def stop(self) -> None:
-        self._stop_event.set()
-        self.join(timeout=2.0)
-
-
-__all__ = ["Inbox", "LocalPlannerService", "fetch_map", "query_plan", "run", "warm_up"]
+__all__ = ["Inbox", "LocalPlannerService", "fetch_map", "query_plan", "warm_up"]

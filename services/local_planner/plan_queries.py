@@ -1,0 +1,89 @@
+"""The local planner's two queries: a plan from ``{ns}/plan``, the latched map from ``{ns}/map``."""
+
+from __future__ import annotations
+
+import logging
+
+import zenoh
+
+from common.bus import TokenHolders
+from common.messages import (
+    MapMsg,
+    MessageError,
+    PlanError,
+    PlanRequest,
+    PlanResultMsg,
+    decode,
+    encode,
+)
+from common.qos import QUERY_QOS
+from common.topics import Topics
+from services.local_planner.plan_requests import PERMANENT_PLAN_ERRORS, PlanReply
+
+log = logging.getLogger("antnav.local_planner")
+
+
+def query_plan(
+    session: zenoh.Session,
+    topics: Topics,
+    request: PlanRequest,
+    timeout_s: float,
+    planners: TokenHolders | None = None,
+) -> PlanReply:
+    """Ask ``{ns}/plan``; the PlanResultMsg or PlanError answering ``request``, else None.
+
+    With ``planners``, only a reply from a holder of the global planner's token counts.
+    """
+    replies = session.get(
+        topics.plan,
+        payload=encode(request),
+        timeout=timeout_s,
+        congestion_control=QUERY_QOS.congestion_control,
+        priority=QUERY_QOS.priority,
+        express=QUERY_QOS.express,
+    )
+    for reply in replies:
+        if planners is not None and not planners.replied(reply):
+            log.warning("ignored an answer to plan %s from a session that is not the "
+                        "global planner", request.request_id)  # fmt: skip
+            continue
+        try:
+            if reply.ok is not None:
+                result = decode(reply.ok.payload.to_bytes(), PlanResultMsg)
+                if result.request_id == request.request_id:
+                    return result
+            elif reply.err is not None:
+                error = decode(reply.err.payload.to_bytes(), PlanError)
+                if error.request_id in (request.request_id, ""):
+                    return error
+        except MessageError as err:
+            log.warning("unreadable answer to plan request %s: %s", request.request_id, err)
+    return None
+
+
+def fetch_map(
+    session: zenoh.Session,
+    topics: Topics,
+    timeout_s: float,
+    servers: TokenHolders | None = None,
+) -> MapMsg | None:
+    """The latched map from ``{ns}/map``'s queryable, or None when nobody answered.
+
+    With ``servers``, only a reply from a holder of the map server's token counts.
+    """
+    for reply in session.get(topics.map, timeout=timeout_s):
+        if reply.ok is None or (servers is not None and not servers.replied(reply)):
+            continue
+        try:
+            return decode(reply.ok.payload.to_bytes(), MapMsg)
+        except MessageError as err:
+            log.warning("unreadable map reply: %s", err)
+    return None
+
+
+def is_permanent(reply: PlanReply) -> bool:
+    """Whether ``reply`` is an error that asking the same again cannot escape."""
+    return isinstance(reply, PlanError) and reply.code in PERMANENT_PLAN_ERRORS
+
+
+__all__ = ["fetch_map", "is_permanent", "query_plan"]
