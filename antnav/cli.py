@@ -19,6 +19,7 @@ class OneLineParser(argparse.ArgumentParser):
 def build_parser() -> argparse.ArgumentParser:
     from antnav import (
         claims_experiment,
+        config_command,
         demo_command,
         dynamic_experiment,
         experiment_command,
@@ -50,6 +51,7 @@ def build_parser() -> argparse.ArgumentParser:
         ("replay", replay_command, "republish a recording onto Zenoh"),
         ("up", up_command, "start every service as its own process and run a mission"),
         ("goal", goal_command, "send a running deployment a goal (or --cancel it)"),
+        ("config", config_command, "print or check the local planner's configuration"),
     ):
         sub_parser = sub.add_parser(name, help=text, allow_abbrev=False)
         module.add_arguments(sub_parser)
