@@ -51,9 +51,9 @@ def _euclid(dr: int, dc: int) -> float:
 def _before(a: int, b: int, f: np.ndarray, g: np.ndarray) -> bool:
     """Heap order: ``a`` pops before ``b`` (smaller f, then larger g, then smaller index)."""
     if f[a] != f[b]:
-        return f[a] < f[b]
+        return bool(f[a] < f[b])
     if g[a] != g[b]:
-        return g[a] > g[b]
+        return bool(g[a] > g[b])
     return a < b
 
 

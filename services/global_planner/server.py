@@ -25,6 +25,11 @@ a short lock of their own), and a plan works on the map it snapshotted when
 it began, so a slow plan neither blocks nor is corrupted by a map change.
 (The numba kernels hold the GIL while they run, so a map message that
 arrives during a plan is applied as soon as the kernel returns.)
+
+The map and the requests live beside this module: :mod:`~services.global_planner.map_holder`
+(:class:`MapHolder`), :mod:`~services.global_planner.map_follower` (:class:`MapFollower`)
+and :mod:`~services.global_planner.plan_requests` (:class:`RequestError`,
+:func:`check_limits`, :func:`planning_grid`); every name is still importable from here.
 """
 
 from __future__ import annotations
@@ -33,20 +38,13 @@ import logging
 import threading
 from collections import Counter
 from collections.abc import Callable
-from dataclasses import dataclass
-from typing import Literal
 
-import msgspec
-import numpy as np
 import zenoh
 
-from common.bus import FOREIGN, BusCounters, TokenHolders, TypedSubscriber
-from common.grid import GridError, OccupancyGrid
+from common.bus import BusCounters
+from common.grid import Cell, GridError
 from common.messages import (
-    MAX_PAYLOAD_BYTES,
     GlobalPath,
-    MapMsg,
-    MapUpdate,
     MessageError,
     PlanError,
     PlanErrorCode,
@@ -55,266 +53,24 @@ from common.messages import (
     Time,
     decode,
     encode,
-    msg_to_grid,
     plan_result_to_msg,
 )
 from common.topics import Topics
-from services.global_planner.planner import (
-    NoPathError,
-    PlanTooLargeError,
-    check_budget,
-    params_for,
-    plan,
+from services.global_planner.map_follower import MAP_QUERY_TIMEOUT_S, MAP_SERVER, MapFollower
+from services.global_planner.map_holder import HeldMap, MapHolder, UpdateOutcome
+from services.global_planner.plan_requests import (
+    MAX_MESSAGE_CHARS,
+    RequestError,
+    check_limits,
+    planning_grid,
+    request_id_of,
 )
+from services.global_planner.planner import NoPathError, PlanTooLargeError, params_for, plan
 
 log = logging.getLogger("antnav.global_planner")
 
-MAX_MESSAGE_CHARS = 4096
-"""PlanError.message's limit."""
-MAP_QUERY_TIMEOUT_S = 2.0
-MAP_SERVER = "map_server"
-
 RESULT_ENCODING = zenoh.Encoding.APPLICATION_JSON.with_schema(PlanResultMsg.SCHEMA)
 ERROR_ENCODING = zenoh.Encoding.APPLICATION_JSON.with_schema(PlanError.SCHEMA)
-
-
-class RequestError(Exception):
-    """A request that gets a :class:`PlanError` (code and one-line message)."""
-
-    def __init__(self, code: PlanErrorCode, message: str) -> None:
-        super().__init__(message)
-        self.code: PlanErrorCode = code
-        self.message = " ".join(message.split())[:MAX_MESSAGE_CHARS]
-
-
-# --- the map ----------------------------------------------------------------------
-
-UpdateOutcome = Literal["applied", "stale", "gap"]
-
-
-@dataclass(frozen=True)
-class HeldMap:
-    """The map a plan runs on, and its revision."""
-
-    grid: OccupancyGrid
-    revision: int
-
-
-class MapHolder:
-    """The planner's current map (thread-safe; every method is quick).
-
-    A published MapMsg always replaces the map (the map server publishes its
-    newest one; a restarted server starts again at revision 0).  A MapMsg
-    that answers a query replaces it only when newer than the map held (the
-    answer may have been overtaken by a publication).  A MapUpdate applies to
-    revision ``revision - 1`` only; an older one is stale (the whole map that
-    follows each update was already here), a newer one means one was missed.
-    """
-
-    def __init__(self) -> None:
-        self._lock = threading.Lock()
-        self._held: HeldMap | None = None
-        self.ready = threading.Event()
-        """Set once a map is held."""
-        self.updates_applied = 0
-        self.maps_received = 0
-
-    def snapshot(self) -> HeldMap | None:
-        with self._lock:
-            return self._held
-
-    @property
-    def revision(self) -> int | None:
-        held = self.snapshot()
-        return None if held is None else held.revision
-
-    def on_map(self, msg: MapMsg, *, from_query: bool = False) -> bool:
-        """Take a whole map; True if it became the held map."""
-        grid = msg_to_grid(msg)
-        with self._lock:
-            if from_query and self._held is not None and msg.revision <= self._held.revision:
-                return False
-            replaced = self._held is not None and self._held.revision != msg.revision
-            self._held = HeldMap(grid, msg.revision)
-            self.maps_received += 1
-        if replaced:
-            log.info("map revision %d (%d×%d)", msg.revision, msg.rows, msg.cols)
-        self.ready.set()
-        return True
-
-    def on_update(self, update: MapUpdate) -> UpdateOutcome:
-        """Apply an update; "gap" means the whole map should be fetched again."""
-        with self._lock:
-            held = self._held
-            if held is None:
-                return "gap"
-            if update.revision <= held.revision:
-                return "stale"
-            if update.revision != held.revision + 1:
-                return "gap"
-            grid = held.grid
-            cells = [*update.added, *update.removed]
-            if not all(grid.contains((r, c)) for r, c in cells):
-                return "gap"  # not an update of this map: fetch the real one
-            blocked = grid.blocked.copy()
-            for r, c in update.added:
-                blocked[r, c] = True
-            for r, c in update.removed:
-                blocked[r, c] = False
-            new = OccupancyGrid(blocked, grid.cell_size_m, grid.origin_xy_m, grid.source)
-            self._held = HeldMap(new, update.revision)
-            self.updates_applied += 1
-        log.info(
-            "map revision %d: %d cells blocked, %d freed",
-            update.revision,
-            len(update.added),
-            len(update.removed),
-        )
-        return "applied"
-
-
-class MapFollower:
-    """Keeps a :class:`MapHolder` current from the bus: subscribes to ``{ns}/map`` and
-    ``{ns}/map/updates`` and queries ``{ns}/map`` (at start, and after a missed update)."""
-
-    def __init__(
-        self,
-        session: zenoh.Session,
-        topics: Topics,
-        maps: MapHolder,
-        *,
-        counters: BusCounters | None = None,
-    ) -> None:
-        self.session = session
-        self.topics = topics
-        self.maps = maps
-        self.counters = counters
-        self.queries = 0
-        # The map has one authority: whoever holds the map server's token (issue 9).
-        self.servers = TokenHolders(session, topics, MAP_SERVER)
-        self._subscribers = [
-            TypedSubscriber(
-                session,
-                topics.map,
-                MapMsg,
-                self.maps.on_map,
-                counters=counters,
-                logger=log,
-                senders=self.servers,
-            ),
-            TypedSubscriber(
-                session,
-                topics.map_updates,
-                MapUpdate,
-                self._on_update,
-                counters=counters,
-                logger=log,
-                senders=self.servers,
-            ),
-        ]
-
-    def request(self) -> None:
-        """Ask the map server for the whole map (answered asynchronously).
-
-        Waits (up to the query timeout) until the map server's token is known, so its
-        answer is not taken for a stranger's."""
-        self.servers.wait(MAP_QUERY_TIMEOUT_S)
-        self.queries += 1
-        self.session.get(self.topics.map, self._on_reply, timeout=MAP_QUERY_TIMEOUT_S)
-
-    def _on_update(self, update: MapUpdate) -> None:
-        if self.maps.on_update(update) == "gap":
-            log.info("missed a map update (got revision %d): fetching the map", update.revision)
-            self.request()
-
-    def _on_reply(self, reply: zenoh.Reply) -> None:
-        try:
-            sample = reply.ok
-            if sample is None:
-                return
-            if not self.servers.replied(reply):
-                if self.counters is not None:
-                    self.counters.add_rejected(str(sample.key_expr), FOREIGN)
-                log.warning("ignored a map reply from a session that is not the map server")
-                return
-            try:
-                msg = decode(sample.payload.to_bytes(), MapMsg)
-            except MessageError as err:
-                if self.counters is not None:
-                    self.counters.add_rejected(str(sample.key_expr))
-                log.warning("rejected a map reply on %s: %s", sample.key_expr, err)
-                return
-            self.maps.on_map(msg, from_query=True)
-        except Exception:  # never raise into Zenoh
-            log.exception("could not take a map reply")
-
-    def undeclare(self) -> None:
-        for subscriber in self._subscribers:
-            subscriber.undeclare()
-        self.servers.undeclare()
-
-
-# --- requests ---------------------------------------------------------------------
-
-
-class _RequestIdOnly(msgspec.Struct):
-    """Just the ``request_id`` of a JSON object (every other field skipped, not built)."""
-
-    request_id: str = ""
-
-
-_request_id_decoder = msgspec.json.Decoder(_RequestIdOnly)
-
-
-def _request_id_of(payload: bytes) -> str:
-    """The ``request_id`` of a payload that is not a valid PlanRequest, if it has a usable one."""
-    if len(payload) > MAX_PAYLOAD_BYTES:
-        return ""  # not parsed at all: decode refused it for its size
-    try:
-        value = _request_id_decoder.decode(payload).request_id
-    except (msgspec.DecodeError, msgspec.ValidationError, RecursionError):
-        return ""
-    return value if len(value) <= 128 else ""
-
-
-def check_limits(request: PlanRequest, grid: OccupancyGrid) -> str | None:
-    """Raise :class:`RequestError` for ``iterations`` / ``ants`` out of range (``bad_parameter``)
-    or beyond the planner's limits (``too_large``, :func:`~planner.check_budget`).
-
-    A colony that is only too costly for this map is not an error: the reason it will be
-    planned with A* instead is returned (None: planned as asked)."""
-    for name, value in (("iterations", request.iterations), ("ants", request.ants)):
-        if value is not None and value < 1:
-            raise RequestError("bad_parameter", f"{name}={value} must be at least 1")
-    params = None
-    if request.algorithm != "astar":
-        overrides = {
-            name: value
-            for name, value in (("iterations", request.iterations), ("ants", request.ants))
-            if value is not None
-        }
-        params = params_for(request.algorithm, **overrides)
-    try:
-        return check_budget(grid, request.algorithm, params, astar_fallback=True)
-    except PlanTooLargeError as err:
-        raise RequestError("too_large", str(err)) from None
-
-
-def planning_grid(request: PlanRequest, grid: OccupancyGrid) -> OccupancyGrid:
-    """The map with ``extra_blocked`` added (off-map cells ignored, as ``with_blocked`` does)."""
-    if not request.extra_blocked:
-        return grid
-    cells = np.asarray(request.extra_blocked, dtype=np.int64).reshape(-1, 2)
-    inside = (
-        (cells[:, 0] >= 0)
-        & (cells[:, 0] < grid.rows)
-        & (cells[:, 1] >= 0)
-        & (cells[:, 1] < grid.cols)
-    )
-    cells = cells[inside]
-    blocked = grid.blocked.copy()
-    blocked[cells[:, 0], cells[:, 1]] = True
-    return OccupancyGrid(blocked, grid.cell_size_m, grid.origin_xy_m, grid.source)
 
 
 class PlannerServer:
@@ -354,7 +110,7 @@ class PlannerServer:
             result, path = self._plan(request)
         except RequestError as failure:
             if failure.code == "bad_request" and payload is not None and not request_id:
-                request_id = _request_id_of(payload)
+                request_id = request_id_of(payload)
             return self._error(request_id, failure.code, failure.message), None
         except Exception as err:  # a bug, not the request: say so, stay up
             log.exception("planning failed unexpectedly")
@@ -378,9 +134,10 @@ class PlannerServer:
         if held is None:
             raise RequestError("no_map", "the global planner has no map yet")
         grid = planning_grid(request, held.grid)
+        start, goal = _cell(request.start), _cell(request.goal)
         try:
-            grid.require_free(tuple(request.start), "start")  # type: ignore[arg-type]
-            grid.require_free(tuple(request.goal), "goal")  # type: ignore[arg-type]
+            grid.require_free(start, "start")
+            grid.require_free(goal, "goal")
         except GridError as err:
             raise RequestError("bad_cell", f"{err} (map revision {held.revision})") from None
         check_limits(request, grid)
@@ -396,8 +153,8 @@ class PlannerServer:
             try:
                 result = plan(
                     grid,
-                    tuple(request.start),  # type: ignore[arg-type]
-                    tuple(request.goal),  # type: ignore[arg-type]
+                    start,
+                    goal,
                     request.algorithm,
                     seed=request.seed,
                     allow_corner_cutting=request.allow_corner_cutting,
@@ -478,3 +235,26 @@ class PlannerServer:
                 self.on_path(path)
         except Exception:  # never raise into Zenoh
             log.exception("could not answer a plan query")
+
+
+def _cell(pair: tuple[int, int]) -> Cell:
+    """A request's ``[row, col]`` as the grid's cell (a tuple, however the request was built)."""
+    row, col = pair
+    return (row, col)
+
+
+__all__ = [
+    "ERROR_ENCODING",
+    "MAP_QUERY_TIMEOUT_S",
+    "MAP_SERVER",
+    "MAX_MESSAGE_CHARS",
+    "RESULT_ENCODING",
+    "HeldMap",
+    "MapFollower",
+    "MapHolder",
+    "PlannerServer",
+    "RequestError",
+    "UpdateOutcome",
+    "check_limits",
+    "planning_grid",
+]
