@@ -39,12 +39,12 @@ from common.bus import (
     open_session,
     options_from_args,
 )
-from common.messages import GlobalPath, ServiceStatus, Time
+from common.messages import GlobalPath
 from common.service_main import service_main
+from common.service_status import StatusReporter
 from services.global_planner.server import MapFollower, MapHolder, PlannerServer
 
 SERVICE = "global_planner"
-STATUS_PERIOD_S = 0.5
 MAP_RETRY_S = 0.5
 WAITING_LOG_PERIOD_S = 5.0
 
@@ -68,66 +68,49 @@ def run(options: BusOptions) -> int:
     began = time.perf_counter()
     with open_session(options) as session:
         counters = BusCounters()
-        status = Publisher(session, topics.status(SERVICE), ServiceStatus, counters=counters)
         paths = Publisher(session, topics.global_path, GlobalPath, counters=counters)
         maps = MapHolder()
         server = PlannerServer(maps, topics, counters=counters, on_path=paths.publish)
-
-        def publish_status(state: str) -> None:
-            status.publish(
-                ServiceStatus(
-                    stamp=Time.now(),
-                    service=SERVICE,
-                    state=state,  # type: ignore[arg-type]
-                    counters={**counters.as_status_counters(), **server.status_counters()},
-                )
-            )
-
-        publish_status("starting")
         follower = MapFollower(session, topics, maps, counters=counters)
-        follower.request()
-
-        from services.global_planner.planner import warm_up
-
-        warm_began = time.perf_counter()
-        warm_up()
-        log.info("planning kernels ready in %.2f s", time.perf_counter() - warm_began)
-
-        last_log = time.monotonic()
-        while not maps.ready.wait(MAP_RETRY_S):
-            if shutdown.is_set():
-                break
-            if time.monotonic() - last_log >= WAITING_LOG_PERIOD_S:
-                log.info("waiting for the map on %s", topics.map)
-                last_log = time.monotonic()
-            publish_status("starting")
+        with StatusReporter(session, topics, SERVICE, counters, server.status_counters) as status:
             follower.request()
-        if shutdown.is_set():
-            publish_status("stopping")
-            follower.undeclare()
-            return 0
 
-        queryable = session.declare_queryable(topics.plan, server.handle_query, complete=True)
-        with declare_alive(session, topics, SERVICE):
-            held = maps.snapshot()
-            assert held is not None
-            log.info(
-                "answering %s on map revision %d (%d×%d), ready %.2f s after start (%s)",
-                topics.plan,
-                held.revision,
-                held.grid.rows,
-                held.grid.cols,
-                time.perf_counter() - began,
-                describe(options),
-            )
-            publish_status("ready")
-            while not shutdown.wait(STATUS_PERIOD_S):
-                publish_status("ready")
-            publish_status("stopping")
-        queryable.undeclare()
+            from services.global_planner.planner import warm_up
+
+            warm_began = time.perf_counter()
+            warm_up()
+            log.info("planning kernels ready in %.2f s", time.perf_counter() - warm_began)
+
+            last_log = time.monotonic()
+            while not maps.ready.wait(MAP_RETRY_S):
+                if shutdown.is_set():
+                    break
+                if time.monotonic() - last_log >= WAITING_LOG_PERIOD_S:
+                    log.info("waiting for the map on %s", topics.map)
+                    last_log = time.monotonic()
+                follower.request()
+            if not shutdown.is_set():
+                queryable = session.declare_queryable(
+                    topics.plan, server.handle_query, complete=True
+                )
+                with declare_alive(session, topics, SERVICE):
+                    held = maps.snapshot()
+                    assert held is not None
+                    log.info(
+                        "answering %s on map revision %d (%d×%d), ready %.2f s after start (%s)",
+                        topics.plan,
+                        held.revision,
+                        held.grid.rows,
+                        held.grid.cols,
+                        time.perf_counter() - began,
+                        describe(options),
+                    )
+                    status.set_state("ready")
+                    while not shutdown.wait(MAP_RETRY_S):
+                        pass
+                queryable.undeclare()
         follower.undeclare()
         paths.undeclare()
-        status.undeclare()
     return 0
 
 

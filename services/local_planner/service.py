@@ -90,7 +90,6 @@ GLOBAL_PLANNER = "global_planner"
 TICKS_AHEAD = 50
 """An odometry more than this many ticks (5 s) past the last one is implausible: refused,
 unless the next odometry follows it (the simulator's clock really jumped)."""
-STATUS_PERIOD_S = 0.5
 MAP_QUERY_TIMEOUT_S = 1.0
 MAP_RETRY_S = 0.5
 SENSED_WAIT_S = 0.25

@@ -43,8 +43,9 @@ from common.bus import (
     open_session,
     options_from_args,
 )
-from common.messages import MapMsg, MapUpdate, ServiceStatus, Time
+from common.messages import MapMsg, MapUpdate, Time
 from common.service_main import service_main
+from common.service_status import StatusReporter
 from services.map_server.core import (
     FileSignature,
     MapSource,
@@ -54,7 +55,6 @@ from services.map_server.core import (
 )
 
 SERVICE = "map_server"
-STATUS_PERIOD_S = 0.5
 POLL_PERIOD_S = 0.5
 MAP_ENCODING = zenoh.Encoding.APPLICATION_JSON.with_schema(MapMsg.SCHEMA)
 
@@ -217,53 +217,41 @@ def run(source: MapSource, options: BusOptions) -> int:
 
     with open_session(options) as session:
         counters = BusCounters()
-        status = Publisher(session, topics.status(SERVICE), ServiceStatus, counters=counters)
         maps = Publisher(session, topics.map, MapMsg, counters=counters)
         updates = Publisher(session, topics.map_updates, MapUpdate, counters=counters)
         watcher = Watcher(source, state, loaded.files, _Publish(maps, updates))
 
-        def publish_status(state_name: str) -> None:
+        def own_counters() -> dict[str, int]:
             with queries_lock:
                 answered, ignored = queries, payloads_ignored
-            status.publish(
-                ServiceStatus(
-                    stamp=Time.now(),
-                    service=SERVICE,
-                    state=state_name,  # type: ignore[arg-type]
-                    counters={
-                        **counters.as_status_counters(),
-                        "map_revision": state.revision,
-                        "map_queries": answered,
-                        "map_query_payloads_ignored": ignored,
-                        "reloads": watcher.reloads,
-                        "reloads_unchanged": watcher.reloads_unchanged,
-                        "reload_failures": watcher.reload_failures,
-                    },
-                )
-            )
+            return {
+                "map_revision": state.revision,
+                "map_queries": answered,
+                "map_query_payloads_ignored": ignored,
+                "reloads": watcher.reloads,
+                "reloads_unchanged": watcher.reloads_unchanged,
+                "reload_failures": watcher.reload_failures,
+            }
 
-        publish_status("starting")
-        queryable = session.declare_queryable(topics.map, on_query, complete=True)
-        maps.publish(state.snapshot()[0])
-        grid = state.grid
-        with declare_alive(session, topics, SERVICE):
-            log.info(
-                "serving %s (%d×%d cells of %g m) on %s (%s)",
-                source.describe(),
-                grid.rows,
-                grid.cols,
-                grid.cell_size_m,
-                topics.map,
-                describe(options),
-            )
-            publish_status("ready")
-            period = min(STATUS_PERIOD_S, POLL_PERIOD_S)
-            while not shutdown.wait(period):
-                watcher.poll()
-                publish_status("ready")
-            publish_status("stopping")
-        queryable.undeclare()
-        for publisher in (maps, updates, status):
+        with StatusReporter(session, topics, SERVICE, counters, own_counters) as status:
+            queryable = session.declare_queryable(topics.map, on_query, complete=True)
+            maps.publish(state.snapshot()[0])
+            grid = state.grid
+            with declare_alive(session, topics, SERVICE):
+                log.info(
+                    "serving %s (%d×%d cells of %g m) on %s (%s)",
+                    source.describe(),
+                    grid.rows,
+                    grid.cols,
+                    grid.cell_size_m,
+                    topics.map,
+                    describe(options),
+                )
+                status.set_state("ready")
+                while not shutdown.wait(POLL_PERIOD_S):
+                    watcher.poll()
+            queryable.undeclare()
+        for publisher in (maps, updates):
             publisher.undeclare()
     return 0
 

@@ -65,7 +65,6 @@ from __future__ import annotations
 import argparse
 import logging
 import sys
-import threading
 import time
 from collections.abc import Sequence
 
@@ -73,7 +72,6 @@ from common.arguments import positive_float, positive_int
 from common.bus import (
     BusCounters,
     BusOptions,
-    Publisher,
     add_bus_arguments,
     declare_alive,
     describe,
@@ -83,14 +81,12 @@ from common.bus import (
 )
 from common.messages import (
     MissionOutcome,
-    ServiceStatus,
-    Time,
 )
 from common.service_main import service_main
+from common.service_status import StatusReporter
 from services.simulator.service import SimulatorService
 
 SERVICE = "simulator"
-STATUS_PERIOD_S = 0.5
 DEFAULT_DEADLINE_S = 2.0
 DEFAULT_FIRST_DEADLINE_S = 60.0
 """Tick 0 (and the probe before it) holds the first plan and the first step."""
@@ -171,35 +167,14 @@ def run(args: argparse.Namespace, options: BusOptions, scenario: object) -> int:
     shutdown = install_signal_handlers()
     with open_session(options) as session:
         counters = BusCounters()
-        status_pub = Publisher(session, topics.status(SERVICE), ServiceStatus, counters=counters)
         service = SimulatorService(session, topics, scenario, args, shutdown, counters)
-        state = ["starting"]
-
-        def publish_status() -> None:
-            status_pub.publish(
-                ServiceStatus(
-                    stamp=Time.now(),
-                    service=SERVICE,
-                    state=state[0],  # type: ignore[arg-type]
-                    counters=service.status_counters(),
-                )
-            )
-
-        stop_status = threading.Event()
-
-        def status_loop() -> None:
-            while not stop_status.wait(STATUS_PERIOD_S):
-                try:
-                    publish_status()
-                except Exception:
-                    log.exception("could not publish the service status")
-
-        reporter = threading.Thread(target=status_loop, name="status", daemon=True)
-        reporter.start()
+        extra = service.status_counters
         try:
-            with declare_alive(session, topics, SERVICE):
-                state[0] = "ready"
-                publish_status()
+            with (
+                StatusReporter(session, topics, SERVICE, counters, extra) as status,
+                declare_alive(session, topics, SERVICE),
+            ):
+                status.set_state("ready")
                 log.info(
                     "%s, %s (%s)", getattr(scenario, "name", "?"), service.mode, describe(options)
                 )
@@ -207,17 +182,7 @@ def run(args: argparse.Namespace, options: BusOptions, scenario: object) -> int:
                 if args.until_done and outcome is not None:
                     time.sleep(FLUSH_S)
         finally:
-            # The last word, with the final counters, after the periodic reporter has
-            # stopped (so no "ready" follows it) and before the session closes.
-            stop_status.set()
-            reporter.join(timeout=2.0)
-            state[0] = "stopping"
-            try:
-                publish_status()
-            except Exception:
-                log.exception("could not publish the final service status")
             service.close()
-            status_pub.undeclare()
     return 0
 
 
