@@ -14,7 +14,7 @@ replays to the same commands (:mod:`antnav.replay_check`).
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import TypeVar
+from typing import TypeVar, overload
 
 import msgspec
 
@@ -23,6 +23,7 @@ from common.messages import (
     GlobalPath,
     MissionOutcome,
     NavigationGoal,
+    Odometry,
     PlanError,
     PlanRequest,
     PlanResultMsg,
@@ -101,7 +102,11 @@ class InProcessGlobalPlanner:
 S = TypeVar("S", bound=msgspec.Struct)
 
 
-def _through(msg: S, wire: bool) -> S:
+@overload
+def _through(msg: S, wire: bool) -> S: ...
+@overload
+def _through(msg: None, wire: bool) -> None: ...
+def _through(msg: S | None, wire: bool) -> S | None:
     """``msg`` as a receiver decodes it (``msg`` itself without ``wire``)."""
     if msg is None or not wire:
         return msg
@@ -179,8 +184,8 @@ def run_in_process(
             sim.record_status(outputs.status)
         return outputs
 
-    def answer_odometry(odometry: object) -> TickOutputs:
-        request = core.on_odometry(_through(odometry, wire)).plan_request  # type: ignore[type-var]
+    def answer_odometry(odometry: Odometry) -> TickOutputs:
+        request = core.on_odometry(_through(odometry, wire)).plan_request
         while request is not None:  # as the service: the first plan is asked until adopted
             reply, path = planner.answer(_through(request, wire))
             if path is not None:

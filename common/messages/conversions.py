@@ -53,14 +53,22 @@ def msg_to_grid(msg: MapMsg) -> OccupancyGrid:
 class PlanResultLike(Protocol):
     """What :func:`plan_result_to_msg` reads (``services.global_planner.planner.PlanResult``)."""
 
-    algorithm: str
-    path: list[tuple[int, int]]
-    length: float
-    pruned_path: list[tuple[int, int]]
-    pruned_length: float
-    turning_points: int
-    convergence_iteration: int | None
-    runtime_s: float
+    @property
+    def algorithm(self) -> str: ...
+    @property
+    def path(self) -> list[tuple[int, int]]: ...
+    @property
+    def length(self) -> float: ...
+    @property
+    def pruned_path(self) -> list[tuple[int, int]]: ...
+    @property
+    def pruned_length(self) -> float: ...
+    @property
+    def turning_points(self) -> int: ...
+    @property
+    def convergence_iteration(self) -> int | None: ...
+    @property
+    def runtime_s(self) -> float: ...
 
 
 _ALGORITHMS: tuple[Algorithm, ...] = get_args(Algorithm)
