@@ -23,7 +23,7 @@ import signal
 import subprocess
 import sys
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -123,7 +123,7 @@ class Deployment:
     def build(
         cls,
         bus_args: Sequence[str],
-        service_args: dict[str, Sequence[str]],
+        service_args: Mapping[str, Sequence[str]],
         log_dir: Path,
         python: str = sys.executable,
     ) -> Deployment:

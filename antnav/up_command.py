@@ -33,19 +33,23 @@ from __future__ import annotations
 import argparse
 import contextlib
 import queue
-import secrets
 import sys
 import tempfile
 import time
-from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
-
-import msgspec
 
 from antnav.errors import EXIT_NO_RESULT, EXIT_OK, CliError
 from antnav.launcher import SERVICE_ORDER, Deployment, ServiceProcess, default_log_dir
 from antnav.navigate_command import resolve_scenario
+from antnav.up_outcome import mission_result, print_result
+from antnav.up_recording import (
+    RECORDER_ERROR_PREFIX,
+    RecordingState,
+    default_recording_path,
+    recording_failed,
+    remove_if_empty,
+)
 from common.arguments import positive_int
 
 if TYPE_CHECKING:
@@ -60,8 +64,6 @@ READY_TIMEOUT_S = 120.0
 """Cold numba caches compile for a while on a fresh clone; warm starts take seconds."""
 EXIT_RECORDING_FAILED = 4
 """Exit status when the goal was reached but the recording failed (``recording_error``)."""
-RECORDER_ERROR_PREFIX = "recorder: error: "
-"""How the recorder's one-line reason for failing starts in its log."""
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -110,72 +112,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--quiet", action="store_true", help="no live status line")
 
 
-def default_recording_path(scenario_name: str, folder: Path = Path("recordings")) -> Path:
-    """A new, empty ``<folder>/<scenario>-<YYYYmmdd-HHMMSS>-<6 hex digits>.mcap``.
-
-    Created exclusively (``O_EXCL``): no other run, not even one started in the
-    same second, can be handed the same file.  The recorder then locks it.
-    """
-    stamp = time.strftime("%Y%m%d-%H%M%S")
-    try:
-        folder.mkdir(parents=True, exist_ok=True)
-        for _ in range(100):
-            path = folder / f"{scenario_name}-{stamp}-{secrets.token_hex(3)}.mcap"
-            try:
-                with open(path, "xb"):
-                    return path
-            except FileExistsError:
-                continue
-    except OSError as err:
-        raise CliError("bad_recording", f"cannot create a recording in {folder}: {err}") from None
-    raise CliError("bad_recording", f"cannot create a new recording name in {folder}")
-
-
-@dataclass
-class RecordingState:
-    """What the launcher knows of the recording: None while it is fine."""
-
-    error: str | None = None
-
-    def note_failure(self, recorder: ServiceProcess, quiet: bool) -> None:
-        """Take the failed recorder's reason (once) and warn on stderr at once."""
-        if self.error is not None:
-            return
-        self.error = _recorder_failure(recorder)
-        newline = "" if quiet else "\n"  # after the live status line
-        print(f"{newline}antnav up: warning: recording failed: {self.error}", file=sys.stderr)
-
-
-def _recorder_failure(recorder: ServiceProcess) -> str:
-    """The recorder's own one-line reason from its log, else its exit status and log."""
-    try:
-        lines = recorder.log_path.read_text(errors="replace").splitlines()
-    except OSError:
-        lines = []
-    for line in reversed(lines):
-        if line.startswith(RECORDER_ERROR_PREFIX):
-            return line[len(RECORDER_ERROR_PREFIX) :].strip()
-    return (
-        f"the recorder exited with status {recorder.exit_code()} (log {recorder.log_path}); "
-        "antnav inspect reads its file up to the last flush"
-    )
-
-
-def _recording_failed(service: ServiceProcess) -> bool:
-    """Whether ``service`` is a recorder that stopped because writing failed."""
-    from services.recorder.core import EXIT_WRITE_FAILED
-
-    return service.name == "recorder" and service.exit_code() == EXIT_WRITE_FAILED
-
-
-def _remove_if_empty(path: Path) -> None:
-    """Remove a reserved recording the recorder never wrote to."""
-    with contextlib.suppress(OSError):
-        if path.stat().st_size == 0:
-            path.unlink()
-
-
-def service_arguments(args: argparse.Namespace, scenario: Path, record: Path | None) -> dict:
+def service_arguments(
+    args: argparse.Namespace, scenario: Path, record: Path | None
+) -> dict[str, list[str]]:
     """Each service's own arguments (the bus arguments are added by the deployment)."""
     seed = [] if args.seed is None else ["--seed", str(args.seed)]
     clock = ["--realtime"] if args.realtime else ["--lockstep"]
@@ -225,7 +164,7 @@ def run(args: argparse.Namespace) -> int:
 
     with contextlib.ExitStack() as stack:
         if record is not None and not args.record:
-            stack.callback(_remove_if_empty, record)
+            stack.callback(remove_if_empty, record)
         profile = _secure_profile(args, stack)
         router_config = None if profile is None else str(profile.router_config)
         hub = stack.enter_context(
@@ -265,7 +204,9 @@ def run(args: argparse.Namespace) -> int:
             ]
             if _keeps_running(args):
                 if missions:
-                    _print_result(args, _result(args, missions, record, recording, deployment, {}))
+                    print_result(
+                        args, mission_result(args, missions, record, recording, deployment, {})
+                    )
                 missions += _serve_goals(args, deployment, hub.bus.cli_args(), outcomes, latest)
         finally:
             exit_codes = _stop(deployment)
@@ -277,40 +218,11 @@ def run(args: argparse.Namespace) -> int:
     if not missions:  # --no-goal, and no goal came
         _say(args, "antnav up: stopped; no mission ran")
         return EXIT_OK
-    result = _result(args, missions, record, recording, deployment, exit_codes)
-    _print_result(args, result)
+    result = mission_result(args, missions, record, recording, deployment, exit_codes)
+    print_result(args, result)
     if not result["reached"]:
         return EXIT_NO_RESULT
     return EXIT_RECORDING_FAILED if recording.error is not None else EXIT_OK
-
-
-def _result(
-    args: argparse.Namespace,
-    missions: list[MissionOutcome],
-    record: Path | None,
-    recording: RecordingState,
-    deployment: Deployment,
-    exit_codes: dict[str, int | None],
-) -> dict[str, object]:
-    result = _outcome_dict(missions[-1])
-    if len(missions) > 1:
-        result["missions"] = [_outcome_dict(outcome) for outcome in missions]
-        result["reached"] = all(outcome.reached for outcome in missions)
-        result["collisions"] = sum(outcome.collisions for outcome in missions)
-    result["planner"] = result["planner"] or args.planner
-    result["recording"] = str(record) if record else None
-    result["recording_error"] = recording.error
-    result["restarts"] = {n: s.restarts for n, s in deployment.services.items() if s.restarts}
-    result["exit_codes"] = exit_codes
-    return result
-
-
-def _print_result(args: argparse.Namespace, result: dict[str, object]) -> None:
-    if args.json:
-        sys.stdout.write(msgspec.json.encode(result).decode() + "\n")
-        sys.stdout.flush()
-    else:
-        _print_summary(result)
 
 
 def _serve_goals(
@@ -338,7 +250,7 @@ def _serve_goals(
         except queue.Empty:
             outcome = None
         if outcome is None:
-            crashed = [s for s in deployment.crashed() if not _recording_failed(s)]
+            crashed = [s for s in deployment.crashed() if not recording_failed(s)]
             if crashed and not args.restart:
                 raise CliError("service_failed", _crash_message(crashed[0]), EXIT_NO_RESULT)
             if crashed:
@@ -378,7 +290,7 @@ def _wait_ready(
     deadline = time.monotonic() + READY_TIMEOUT_S
     while True:
         dead = deployment.crashed()
-        for service in [s for s in dead if _recording_failed(s)]:
+        for service in [s for s in dead if recording_failed(s)]:
             recording.note_failure(service, quiet)
             names = [name for name in names if name != service.name]
             dead.remove(service)
@@ -418,7 +330,7 @@ def _wait_outcome(
         if now > deadline:
             raise CliError("timeout", f"no mission outcome after {timeout_s:g} s", EXIT_NO_RESULT)
         crashed = [s for s in deployment.crashed() if s.name != "simulator" or s.exit_code()]
-        for service in [s for s in crashed if _recording_failed(s)]:
+        for service in [s for s in crashed if recording_failed(s)]:
             recording.note_failure(service, args.quiet)  # the mission goes on unrecorded
             crashed.remove(service)
         if crashed:
@@ -450,23 +362,19 @@ def _stop(deployment: Deployment) -> dict[str, int | None]:
     return deployment.stop_all()
 
 
-def _outcome_dict(outcome: MissionOutcome) -> dict[str, object]:
-    fields = (
-        "reached", "collisions", "min_clearance_m", "trajectory_length_m", "time_to_goal_s",
-        "steps", "replans", "compute_ms_per_step", "samples_per_step", "reason",
-        "scenario", "planner", "seed", "goal_id", "reason_code",
-    )  # fmt: skip
-    return {name: getattr(outcome, name) for name in fields}
-
-
-def _print_summary(result: dict[str, object]) -> None:
-    print()
-    for key in ("scenario", "planner", "reached", "reason", "trajectory_length_m",
-                "time_to_goal_s", "replans", "collisions", "min_clearance_m",
-                "compute_ms_per_step", "recording", "recording_error"):  # fmt: skip
-        print(f"{key:<22s}{result.get(key)}")
-
-
 def _say(args: argparse.Namespace, text: str) -> None:
     if not args.quiet:
         print(text, file=sys.stderr)
+
+
+__all__ = [
+    "DEFAULT_SCENARIO",
+    "EXIT_RECORDING_FAILED",
+    "READY_TIMEOUT_S",
+    "RECORDER_ERROR_PREFIX",
+    "RecordingState",
+    "add_arguments",
+    "default_recording_path",
+    "run",
+    "service_arguments",
+]

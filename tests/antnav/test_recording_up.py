@@ -9,7 +9,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-from antnav import up_command
+from antnav import up_command, up_recording
 from antnav.launcher import ServiceProcess
 from common.recording import inspect_recording
 from tests.tmpfs import tiny_tmpfs
@@ -44,7 +44,7 @@ def test_a_recorder_that_failed_to_write_is_a_failed_recording_with_its_reason(
     recorder.start()
     assert recorder.process is not None
     recorder.process.wait(timeout=60)
-    assert up_command._recording_failed(recorder)
+    assert up_recording.recording_failed(recorder)
     state = up_command.RecordingState()
     state.note_failure(recorder, quiet=True)
     state.note_failure(recorder, quiet=True)  # once
@@ -53,7 +53,7 @@ def test_a_recorder_that_failed_to_write_is_a_failed_recording_with_its_reason(
     other.start()
     assert other.process is not None
     other.process.wait(timeout=60)
-    assert not up_command._recording_failed(other)
+    assert not up_recording.recording_failed(other)
 
 
 def _up(cwd: Path, *args: str) -> subprocess.Popen[str]:
