@@ -13,7 +13,7 @@ replays to the same commands (:mod:`antnav.replay_check`).
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import TypeVar, overload
 
 import msgspec
@@ -35,6 +35,7 @@ from common.messages import (
     plan_result_to_msg,
 )
 from common.topics import Topics
+from services.local_planner.config import PlannerConfig
 from services.local_planner.core import (
     LocalPlannerCore,
     LocalPlannerSettings,
@@ -137,12 +138,15 @@ def run_in_process(
     algorithm: str = "improved-aco",
     wire: bool = True,
     planner: InProcessGlobalPlanner | None = None,
+    config: PlannerConfig | None = None,
 ) -> InProcessRun:
     """One lockstep mission with the services' cores and message flow, no network.
 
     With ``wire`` every message a core receives went through ``encode`` /
     ``decode`` first, as it does on the bus.  ``planner`` answers the plan
     requests (default: an :class:`InProcessGlobalPlanner` on the scenario's map).
+    ``config`` is the local planner's configuration (None: the preset of
+    ``variant``); its ``variant`` must be ``variant``.
     """
     from services.simulator.core import FINAL_STATUSES, SimulatorCore, TickMessages
     from sim.scenario import Scenario, scenario_grid
@@ -152,6 +156,10 @@ def run_in_process(
     settings = LocalPlannerSettings.from_scenario(
         scenario, variant, algorithm=algorithm, seed=seed, robot=topics.robot, standing_goal=False
     )
+    if config is not None:
+        if config.variant != variant:
+            raise ValueError(f"a {config.variant} configuration for the {variant} DWA")
+        settings = replace(settings, planner_config=config)
     grid = scenario_grid(scenario)
     goal_x, goal_y = grid.cell_center_xy(tuple(scenario.goal.cell))  # type: ignore[arg-type]
     goal = NavigationGoal(stamp=Time(sec=0, nsec=0), goal_id=scenario.name[:100] or "goal",

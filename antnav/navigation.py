@@ -8,11 +8,14 @@ the global planner's request handler), stepped in lockstep with no network.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Literal
+from typing import TYPE_CHECKING, Literal
 
 from common.grid import Cell
 from services.global_planner.planner import NoPathError
 from sim.scenario import Scenario
+
+if TYPE_CHECKING:
+    from services.local_planner.config import PlannerConfig
 
 LocalPlannerVariant = Literal["traditional", "improved"]
 
@@ -67,17 +70,25 @@ class NavigationOutcome:
 
 
 def navigate(
-    scenario: Scenario, variant: LocalPlannerVariant = "improved", seed: int | None = None
+    scenario: Scenario,
+    variant: LocalPlannerVariant = "improved",
+    seed: int | None = None,
+    *,
+    config: PlannerConfig | None = None,
 ) -> NavigationOutcome:
     """Run one scenario to its end: goal reached, collision, stuck or time limit.
 
     The services' cores composed in one process (:func:`antnav.mission.run_in_process`,
-    no encoding): what the deployment does, message for message.  Raises
-    :class:`NoPathError` when the first plan cannot be made.
+    no encoding): what the deployment does, message for message.  ``config`` is the
+    local planner's configuration (None: the preset of ``variant``; else its
+    ``variant`` must be ``variant``).  Raises :class:`NoPathError` when the first
+    plan cannot be made.
     """
     from antnav.mission import run_in_process
 
-    run = run_in_process(scenario, variant, seed, algorithm=GLOBAL_ALGORITHM, wire=False)
+    run = run_in_process(
+        scenario, variant, seed, algorithm=GLOBAL_ALGORITHM, wire=False, config=config
+    )
     outcome = run.outcome
     if not run.plans:
         raise NoPathError(outcome.reason)

@@ -52,7 +52,7 @@ from common.messages import (
 )
 from common.obstacles import SensedObstacles
 from common.robot import CONTROL_PERIOD_S, Pose, RobotLimits
-from services.local_planner.config import DWAConfig
+from services.local_planner.config import DWAConfig, PlannerConfig
 from services.local_planner.goals import WAITING_FOR_A_GOAL, Goal, GoalHandling, Phase
 from services.local_planner.navigator import NavCommand, Navigator
 from services.local_planner.plan_requests import (
@@ -91,6 +91,8 @@ class LocalPlannerSettings:
     robot: str = "robot"
     detection_radius_m: float | None = None
     """The robot's sensor range (caps the speed, see ``sensing_speed_limit_mps``)."""
+    planner_config: PlannerConfig | None = None
+    """The local planner's configuration (None: the preset of ``variant``)."""
 
     @classmethod
     def from_scenario(
@@ -119,7 +121,9 @@ class LocalPlannerSettings:
             detection_radius_m=scenario.detection_radius_m,
         )
 
-    def dwa_config(self) -> DWAConfig:
+    def dwa_config(self) -> DWAConfig | PlannerConfig:
+        if self.planner_config is not None:
+            return self.planner_config
         return DWAConfig.improved() if self.variant == "improved" else DWAConfig.traditional()
 
 

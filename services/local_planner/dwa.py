@@ -37,6 +37,7 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
+import msgspec
 import numpy as np
 
 from common.grid import OccupancyGrid
@@ -126,6 +127,14 @@ class DWAPlanner:
     @property
     def fallback_names(self) -> list[str]:
         return self._fallbacks.names
+
+    def set_safety_margin(self, margin_m: float) -> None:
+        """Use ``margin_m`` as ``collision.safety_margin_m`` from the next step on."""
+        if margin_m == self.config.collision.safety_margin_m:
+            return
+        collision = msgspec.structs.replace(self.config.collision, safety_margin_m=margin_m)
+        self.config = msgspec.structs.replace(self.config, collision=collision)
+        self._field = None  # its horizon may depend on the margin
 
     def clearance_field(self, grid: OccupancyGrid) -> ClearanceField:
         """The (cached) clearance field of ``grid``."""

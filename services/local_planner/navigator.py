@@ -25,7 +25,15 @@ Each period the behaviours shape what the DWA is asked: the speed caps
 (:mod:`.behaviours.speed_caps`, fixed per robot and map), rotate in place
 (:mod:`.behaviours.rotate_in_place`), the look-ahead target
 (:mod:`.behaviours.lookahead`); footprint fitting (:mod:`.behaviours.footprint`)
-shapes the pruned path once per plan.
+shapes the pruned path once per plan, and the sub-goal room check
+(:mod:`.behaviours.subgoal_room`) decides when a sub-goal is left.
+
+The goal (:mod:`.behaviours.goal_pose`): by default the centre of the goal cell,
+reached within ``navigator.goal_tolerance_m`` at any heading; ``goal_xy_m``,
+``goal_tolerance_m`` and ``goal_theta_rad`` give a goal pose instead (the path's
+last node becomes the goal point; with a heading, the robot slows to stop at
+the point, then turns in place to within ``navigator.goal_heading_tolerance_deg``
+of the heading before it reports ``reached``).
 """
 
 from __future__ import annotations
@@ -42,7 +50,12 @@ from common.grid import Cell, OccupancyGrid
 from common.obstacles import SensedObstacles
 from common.paths import prune_path
 from common.robot import Pose, RobotLimits
-from services.local_planner.behaviours.footprint import fit_footprint
+from services.local_planner.behaviours.footprint import (
+    fit_footprint,
+    fit_room_path,
+    needs_room_path,
+)
+from services.local_planner.behaviours.goal_pose import GoalTurn, approach_speed_mps
 from services.local_planner.behaviours.lookahead import visible_target
 from services.local_planner.behaviours.progress import ProgressMonitor
 from services.local_planner.behaviours.recovery import Recovery
@@ -53,6 +66,7 @@ from services.local_planner.behaviours.speed_caps import (
     passage_margin_m,
     sensing_speed_limit_mps,
 )
+from services.local_planner.behaviours.subgoal_room import SubgoalRoom
 from services.local_planner.config import DWAConfig, PlannerConfig, as_planner_config
 from services.local_planner.dwa import DWAPlanner, DWAResult
 from services.local_planner.free_space import escape_heading_rad, segment_has_room
@@ -80,7 +94,9 @@ class Navigator:
     ``config`` is a :class:`PlannerConfig` (a :class:`DWAConfig` is turned into
     one, every addition on; None is :meth:`PlannerConfig.improved`).  After
     construction ``config`` is the configuration in force: the passage-margin
-    behaviour may have narrowed ``collision.safety_margin_m`` for this map.
+    behaviour may have narrowed ``collision.safety_margin_m`` for this map (and
+    with ``passage_margin.from_route`` a plan may restore it, see
+    :meth:`set_global_path`).
     """
 
     static_grid: OccupancyGrid
@@ -89,6 +105,12 @@ class Navigator:
     config: PlannerConfig | DWAConfig | None = None
     detection_radius_m: float | None = None
     """The sensor's range; when given, speed is capped by :func:`sensing_speed_limit_mps`."""
+    goal_xy_m: tuple[float, float] | None = field(default=None, kw_only=True)
+    """The goal point in the map frame (None: the centre of the ``goal`` cell)."""
+    goal_tolerance_m: float | None = field(default=None, kw_only=True)
+    """Reached within this of the goal point (None: ``navigator.goal_tolerance_m``)."""
+    goal_theta_rad: float | None = field(default=None, kw_only=True)
+    """The heading to turn to at the goal point before ``reached`` (None: any heading)."""
     planner: DWAPlanner = field(init=False)
     known_grid: OccupancyGrid = field(init=False)
     sensed_cells: set[Cell] = field(default_factory=set)
@@ -98,12 +120,13 @@ class Navigator:
     _tracker: SubgoalTracker | None = None
     _path_tracker: SubgoalTracker | None = None
     _awaiting_plan: bool = False
+    _goal_turn: GoalTurn | None = None
+    _turning_at_goal: bool = False
 
     def __post_init__(self) -> None:
         config = as_planner_config(self.config)
-        self.speed_caps = SpeedCaps.resolve(
-            config, self.static_grid.cell_size_m, self.limits, self.detection_radius_m
-        )
+        self._given_config = config
+        self.speed_caps = self._speed_caps(passages=True)
         self.config = self.speed_caps.applied_to(config)
         nav = self.config.navigator
         self.planner = DWAPlanner(self.config, self.limits)
@@ -111,6 +134,17 @@ class Navigator:
         self.progress = ProgressMonitor(nav.progress)
         self.recovery = Recovery(nav.recovery, self.limits, self.config.window.control_period_s)
         self.rotate_in_place = RotateInPlace(nav.rotate_in_place)
+        if self.goal_theta_rad is not None:
+            self._goal_turn = GoalTurn(
+                self.goal_theta_rad, nav.goal_heading_tolerance_deg, self.limits,
+                self.config.window.control_period_s,
+            )  # fmt: skip
+
+    def _speed_caps(self, passages: bool) -> SpeedCaps:
+        return SpeedCaps.resolve(
+            self._given_config, self.static_grid.cell_size_m, self.limits,
+            self.detection_radius_m, passages,
+        )  # fmt: skip
 
     @property
     def improved(self) -> bool:
@@ -122,25 +156,47 @@ class Navigator:
         return self.limits.radius_m + self.config.collision.safety_margin_m
 
     def goal_xy(self) -> tuple[float, float]:
+        """The goal point: ``goal_xy_m``, or the centre of the goal cell."""
+        if self.goal_xy_m is not None:
+            return (float(self.goal_xy_m[0]), float(self.goal_xy_m[1]))
         return self.static_grid.cell_center_xy(self.goal)
+
+    @property
+    def tolerance_m(self) -> float:
+        """The goal tolerance in force."""
+        if self.goal_tolerance_m is not None:
+            return self.goal_tolerance_m
+        return self.config.navigator.goal_tolerance_m
+
+    def _nodes_xy(self, cells: list[Cell]) -> np.ndarray:
+        """Cell centres, (n, 2); the last one is the goal point (when it is the goal cell)."""
+        nodes_xy = np.array([self.static_grid.cell_center_xy(c) for c in cells], dtype=float)
+        if self.goal_xy_m is not None and cells and tuple(cells[-1]) == tuple(self.goal):
+            nodes_xy[-1] = self.goal_xy()
+        return nodes_xy
 
     def set_global_path(self, path: list[Cell], time_s: float, pose: Pose | None = None) -> None:
         """Adopt a new global cell path (start..goal) from the global planner."""
         nav = self.config.navigator
         self.global_path = list(path)
         nodes = prune_path(self.known_grid.blocked, path) if self.improved else list(path)
-        if self.improved and self.limits.radius_m > 0.0 and nav.footprint_fitting.enabled:
-            field = self.planner.clearance_field(self.known_grid)
-            nodes = fit_footprint(nodes, list(path), self.static_grid, field, self.limits.radius_m)
-        self.followed_nodes = nodes
         grid = self.static_grid
-        nodes_xy = np.array([grid.cell_center_xy(c) for c in nodes], dtype=float)
-        global_xy = np.array([grid.cell_center_xy(c) for c in path], dtype=float)
         acceptance_m = nav.tracking.acceptance_radius_cells * grid.cell_size_m
+        if self.improved and self.limits.radius_m > 0.0 and nav.footprint_fitting.enabled:
+            nodes = self._fit_footprint(nodes, list(path), acceptance_m)
+        self.followed_nodes = nodes
+        nodes_xy = self._nodes_xy(nodes)
+        global_xy = self._nodes_xy(list(path))
         search = nav.tracking.nearest_search_nodes
         lookahead_m = nav.lookahead.distance_m if nav.lookahead.enabled else 0.0
+        may_leave = (
+            SubgoalRoom(nodes_xy, lambda: self.planner.clearance_field(self.known_grid),
+                        self.limits.radius_m)
+            if self.improved and self.limits.radius_m > 0.0 and nav.subgoal_room.enabled
+            else None
+        )  # fmt: skip
         self._tracker = (
-            SubgoalTracker(nodes_xy, acceptance_m)
+            SubgoalTracker(nodes_xy, acceptance_m, may_leave)
             if self.improved
             else NearestNodeTracker(nodes_xy, acceptance_m, lookahead_m, search)
         )
@@ -150,11 +206,41 @@ class Navigator:
         if pose is not None:
             self.progress.restart(pose, time_s)
 
+    def _fit_footprint(self, nodes: list[Cell], path: list[Cell], tracking_m: float) -> list[Cell]:
+        """Footprint fitting (:mod:`.behaviours.footprint`), with the room path where the
+        global path runs through cells out of the footprint's reach, and the margin of
+        the plan (``passage_margin.from_route``: the full one if its room path holds it)."""
+        nav, grid, radius_m = self.config.navigator, self.static_grid, self.limits.radius_m
+        field = self.planner.clearance_field(self.known_grid)
+        if not nav.footprint_fitting.room_path:
+            return fit_footprint(nodes, path, grid, field, radius_m)
+        full = self._given_config.collision.safety_margin_m
+        narrowed = self._speed_caps(passages=True)
+        if nav.passage_margin.from_route and narrowed.safety_margin_m < full:
+            full_room_m = radius_m + full
+            if needs_room_path(path, grid, field, full_room_m):
+                fitted, roomless = fit_room_path(path, grid, field, full_room_m, tracking_m)
+                if roomless == 0:
+                    self._use_caps(self._speed_caps(passages=False))
+                    return fitted
+        self._use_caps(narrowed)
+        room_m = self.margin_m
+        if needs_room_path(path, grid, field, room_m):
+            return fit_room_path(path, grid, field, room_m, tracking_m)[0]
+        return fit_footprint(nodes, path, grid, field, radius_m)
+
+    def _use_caps(self, caps: SpeedCaps) -> None:
+        """Put ``caps`` (their margin and speed cap) in force."""
+        self.speed_caps = caps
+        self.config = caps.applied_to(self._given_config)
+        self.planner.set_safety_margin(self.config.collision.safety_margin_m)
+
     def initial_heading_rad(self, start_xy: tuple[float, float]) -> float:
         """Eq 4.4: the heading toward the first sub-goal of the pruned path."""
         if len(self.followed_nodes) < 2:
             return 0.0
-        return initial_heading(start_xy, self.static_grid.cell_center_xy(self.followed_nodes[1]))
+        first = self._nodes_xy(self.followed_nodes)[1]
+        return initial_heading(start_xy, (float(first[0]), float(first[1])))
 
     def observe(self, sensed: SensedObstacles) -> bool:
         """Merge a sensor reading; True when new cells block the remaining global path."""
@@ -188,8 +274,13 @@ class Navigator:
     def step(self, pose: Pose, time_s: float, sensed: SensedObstacles) -> NavCommand:
         """Decide this period's command."""
         goal_x, goal_y = self.goal_xy()
-        if math.hypot(pose.x - goal_x, pose.y - goal_y) <= self.config.navigator.goal_tolerance_m:
-            return NavCommand(0.0, 0.0, "reached")
+        to_goal_m = math.hypot(pose.x - goal_x, pose.y - goal_y)
+        if to_goal_m <= self.tolerance_m or self._turning_at_goal:
+            if self._goal_turn is None:
+                return NavCommand(0.0, 0.0, "reached")
+            at_goal = self._at_goal(pose, to_goal_m)
+            if at_goal is not None:
+                return at_goal
         path_blocked = self.observe(sensed)
         if self._tracker is None or self._awaiting_plan:
             return self._brake(pose, "replanning", None)
@@ -210,15 +301,17 @@ class Navigator:
         self._path_tracker.update(pose.x, pose.y)
         field = self.planner.clearance_field(self.known_grid)
         target_xy = visible_target(self._tracker, field, pose, self.margin_m)
+        cap_mps = self.speed_caps.cap_mps
+        if self._goal_turn is not None:  # a goal heading: slow down to stop at the goal point
+            approach_mps = approach_speed_mps(to_goal_m, self.limits)
+            cap_mps = approach_mps if cap_mps is None else min(cap_mps, approach_mps)
         result = self.planner.compute_velocity_command(
             pose,
             self.known_grid,
             sensed.moving,
             target_xy,
             self._path_tracker.nodes_ahead(),
-            max_speed_mps=self.rotate_in_place.max_speed_mps(
-                pose, target_xy, self.speed_caps.cap_mps
-            ),
+            max_speed_mps=self.rotate_in_place.max_speed_mps(pose, target_xy, cap_mps),
         )
         if not result.admissible:
             if self.progress.blocked_too_long(time_s):
@@ -226,6 +319,22 @@ class Navigator:
             return NavCommand(result.v_mps, result.w_rps, "braking", dwa=result)
         self.progress.unblocked()
         return NavCommand(result.v_mps, result.w_rps, "following", dwa=result)
+
+    def _at_goal(self, pose: Pose, to_goal_m: float) -> NavCommand | None:
+        """Within the tolerance with a goal heading: turn in place to it, then ``reached``.
+
+        The turn goes on while the robot brakes, even if that carries it out of
+        the tolerance; at rest out of it, None: the DWA drives back first.
+        """
+        assert self._goal_turn is not None
+        if to_goal_m > self.tolerance_m and abs(pose.v) <= 1e-9:
+            self._turning_at_goal = False
+            return None
+        self._turning_at_goal = True
+        turn = self._goal_turn.command(pose)
+        if turn is None:
+            return NavCommand(0.0, 0.0, "reached")
+        return NavCommand(*turn, "following")
 
     def _stalled(self, pose: Pose) -> NavCommand:
         """No progress: replan and (recovery) turn away from the obstacle, or give up as stuck."""

@@ -3,8 +3,12 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 
 import numpy as np
+
+LeaveCheck = Callable[[float, float, int], bool]
+"""``(x_m, y_m, index)`` → whether a robot there may leave node ``index`` for the next one."""
 
 
 def initial_heading(
@@ -21,15 +25,22 @@ class SubgoalTracker:
     of it, or has passed it: its projection onto the segment leading into the
     node (for the first node, the segment leaving it) lies beyond the node.
     The last node is never passed this way; the caller decides when the goal
-    is reached.
+    is reached.  ``may_leave``, when given, is asked before a node within the
+    acceptance radius counts as reached (a passed node is left regardless).
     """
 
-    def __init__(self, nodes_xy_m: np.ndarray, acceptance_radius_m: float) -> None:
+    def __init__(
+        self,
+        nodes_xy_m: np.ndarray,
+        acceptance_radius_m: float,
+        may_leave: LeaveCheck | None = None,
+    ) -> None:
         nodes = np.asarray(nodes_xy_m, dtype=np.float64).reshape(-1, 2)
         if nodes.shape[0] == 0:
             raise ValueError("a SubgoalTracker needs at least one node")
         self._nodes = nodes
         self._radius_m = float(acceptance_radius_m)
+        self._may_leave = may_leave
         self._index = 0
 
     @property
@@ -56,7 +67,8 @@ class SubgoalTracker:
 
     def _reached_or_passed(self, x_m: float, y_m: float) -> bool:
         node = self._nodes[self._index]
-        if math.hypot(x_m - node[0], y_m - node[1]) <= self._radius_m:
+        within = math.hypot(x_m - node[0], y_m - node[1]) <= self._radius_m
+        if within and (self._may_leave is None or self._may_leave(x_m, y_m, self._index)):
             return True
         if self._nodes.shape[0] == 1:
             return False

@@ -85,11 +85,14 @@ class SpeedCaps:
         cell_size_m: float,
         limits: RobotLimits,
         detection_radius_m: float | None,
+        passages: bool = True,
     ) -> SpeedCaps:
+        """The caps of ``config`` on this map; ``passages`` False: the full margin stays
+        (a route that needs no one-cell passage, see ``passage_margin.from_route``)."""
         nav, margin_m = config.navigator, config.collision.safety_margin_m
         caps = []
         passage = nav.passage_margin
-        if passage.enabled:
+        if passage.enabled and passages:
             narrowed_m = passage_margin_m(
                 cell_size_m, limits.radius_m, margin_m, passage.min_margin_m
             )

@@ -43,6 +43,7 @@ from services.local_planner.config.navigator_sections import (
     RecoveryConfig,
     RotateInPlaceConfig,
     SensingSpeedCapConfig,
+    SubgoalRoomConfig,
     TrackingConfig,
 )
 from services.local_planner.config.planner import DWAVariant, PlannerConfig
@@ -76,6 +77,7 @@ __all__ = [
     "RotateInPlaceConfig",
     "SensingSpeedCapConfig",
     "SpeedCapLiftConfig",
+    "SubgoalRoomConfig",
     "TargetDistanceConfig",
     "TrackingConfig",
     "VelocityConfig",

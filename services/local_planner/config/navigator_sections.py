@@ -105,6 +105,16 @@ class PassageMarginConfig(Section):
         float, NonNegative, doc("See sensing_speed_cap.assumed_obstacle_speed_mps.")
     ] = 0.5
     min_speed_mps: Annotated[float, Positive, doc("The speed cap never drops below this.")] = 0.1
+    from_route: Annotated[
+        bool,
+        doc(
+            """Addition, improved DWA with the room path: the margin gives way only where the
+            route needs it.  When the room path of a plan keeps radius + the full margin in
+            every cell, that plan keeps the full margin and no passage speed cap; a robot
+            wider than a cell (0.25 m cells, a 0.2 m radius) would otherwise cross the
+            whole map at the 0.1 m/s floor for one-cell passages it cannot use anyway."""
+        ),
+    ] = True
 
 
 class RotateInPlaceConfig(Section):
@@ -156,6 +166,36 @@ class FootprintFittingConfig(Section):
             by the global path between its ends, pruned greedily with the same test."""
         ),
     ] = True
+    room_path: Annotated[
+        bool,
+        doc(
+            """Addition: where the global path runs through cells whose centre is within
+            radius + margin of a blocked cell (a wall-hugging path on cells smaller than
+            the robot), the refinement follows instead the shortest path through cells
+            with that room, within a band around the global path; without it the robot is
+            sent to nodes it cannot reach (0.25 m cells, a 0.2 m robot: stuck just past a
+            0.75 m door)."""
+        ),
+    ] = True
+
+
+class SubgoalRoomConfig(Section):
+    """Addition, improved DWA: a sub-goal is left only once the next one is in sight with room."""
+
+    enabled: Annotated[
+        bool,
+        doc(
+            """Addition, for a robot with a footprint: the tracker reaches a sub-goal within
+            its acceptance radius (half a cell); a 0.3 m robot that turns toward the next
+            sub-goal from there, at a right-angle corner of a one-cell corridor, aims across
+            the inner corner and wedges its footprint against it.  So a sub-goal within the
+            acceptance radius counts as reached only once the segment from the robot to the
+            next one keeps the robot's radius clear (unless even the segment from the
+            sub-goal itself does not); a sub-goal passed along its segment is left as
+            before.  Not for the point robot: there it only delays the turn (paper 30×30:
+            94 → 153 s), as the robot circles a sub-goal by an obstacle corner."""
+        ),
+    ] = True
 
 
 class NavigatorConfig(Section):
@@ -164,8 +204,19 @@ class NavigatorConfig(Section):
     goal_tolerance_m: Annotated[
         float,
         Positive,
-        doc("The goal is reached within this of its cell centre (under a third of 1 m)."),
+        doc(
+            """The goal is reached within this of the goal point, by default its cell
+            centre (under a third of 1 m)."""
+        ),
     ] = 0.3
+    goal_heading_tolerance_deg: Annotated[
+        float,
+        Positive,
+        doc(
+            """With a goal heading, the robot turns in place at the goal until it is within
+            this angle of it (then reached)."""
+        ),
+    ] = 5.0
     progress: ProgressConfig = ProgressConfig()
     tracking: TrackingConfig = TrackingConfig()
     lookahead: LookaheadConfig = LookaheadConfig()
@@ -174,3 +225,4 @@ class NavigatorConfig(Section):
     rotate_in_place: RotateInPlaceConfig = RotateInPlaceConfig()
     recovery: RecoveryConfig = RecoveryConfig()
     footprint_fitting: FootprintFittingConfig = FootprintFittingConfig()
+    subgoal_room: SubgoalRoomConfig = SubgoalRoomConfig()

@@ -55,9 +55,12 @@ _ADDITIONS: dict[str, tuple[str, ...]] = {
     "lookahead": ("navigator", "lookahead", "enabled"),
     "sensing_speed_cap": ("navigator", "sensing_speed_cap", "enabled"),
     "passage_margin": ("navigator", "passage_margin", "enabled"),
+    "route_margin": ("navigator", "passage_margin", "from_route"),
     "rotate_in_place": ("navigator", "rotate_in_place", "enabled"),
     "recovery": ("navigator", "recovery", "enabled"),
     "footprint_fitting": ("navigator", "footprint_fitting", "enabled"),
+    "room_path": ("navigator", "footprint_fitting", "room_path"),
+    "subgoal_room": ("navigator", "subgoal_room", "enabled"),
 }
 """Every behaviour beyond the paper → the field that switches it (False or 0 is off)."""
 
@@ -101,6 +104,22 @@ class PlannerConfig(Section):
     def enabled_additions(self) -> list[str]:
         """The names of the additions switched on (none for :meth:`paper`)."""
         return [name for name, on in self.additions().items() if on]
+
+    def variant_additions(self) -> list[str]:
+        """The additions that can change what this configuration's variant does.
+
+        The look-ahead shapes the traditional DWA's tracking of the cell path;
+        footprint fitting, its room path, the route margin and the sub-goal room
+        shape the improved DWA's pruned path.  Every other addition serves both.
+        """
+        only: dict[str, DWAVariant] = {
+            "lookahead": "traditional",
+            "footprint_fitting": "improved",
+            "room_path": "improved",
+            "route_margin": "improved",
+            "subgoal_room": "improved",
+        }
+        return [name for name in _ADDITIONS if only.get(name, self.variant) == self.variant]
 
     def without(self, *names: str) -> "PlannerConfig":
         """This configuration with the named additions (see :meth:`additions`) switched off."""
