@@ -18,6 +18,7 @@ class OneLineParser(argparse.ArgumentParser):
 
 def build_parser() -> argparse.ArgumentParser:
     from antnav import (
+        ablation,
         claims_experiment,
         config_command,
         demo_command,
@@ -41,6 +42,7 @@ def build_parser() -> argparse.ArgumentParser:
     experiments = next(a for a in exp_parser._actions if isinstance(a, argparse._SubParsersAction))
     dynamic_experiment.add_arguments(experiments)
     claims_experiment.add_arguments(experiments)
+    ablation.add_arguments(experiments)
     nav_parser = sub.add_parser(
         "navigate", help="run one dynamic scenario: global plan + DWA", allow_abbrev=False
     )
