@@ -120,8 +120,8 @@ class Navigator:
     _tracker: SubgoalTracker | None = None
     _path_tracker: SubgoalTracker | None = None
     _awaiting_plan: bool = False
-    _goal_turn: GoalTurn | None = None
-    _turning_at_goal: bool = False
+    _goal_turn: GoalTurn | None = field(default=None, init=False)
+    _turning_at_goal: bool = field(default=False, init=False)
 
     def __post_init__(self) -> None:
         config = as_planner_config(self.config)
