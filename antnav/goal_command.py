@@ -25,11 +25,21 @@ import secrets
 import sys
 import threading
 import time
+from collections.abc import Callable
+from functools import partial
+from typing import TYPE_CHECKING
 
 import msgspec
 
 from antnav.errors import EXIT_BAD_INPUT, EXIT_NO_RESULT, EXIT_OK, CliError
 from common.arguments import positive_float
+
+if TYPE_CHECKING:
+    import zenoh
+
+    from common.bus import Publisher
+    from common.messages import GoalCancel, NavigationGoal, NavigationStatus
+    from common.topics import Topics
 
 FINAL_STATES = frozenset({"reached", "stuck", "canceled"})
 RESEND_S = 1.0
@@ -90,14 +100,11 @@ class _Statuses:
     def __init__(self, goal_id: str | None) -> None:
         self.goal_id = goal_id
         self.changed = threading.Condition()
-        self.first = None
-        self.latest = None
-        self.final = None
+        self.first: NavigationStatus | None = None
+        self.latest: NavigationStatus | None = None
+        self.final: NavigationStatus | None = None
 
-    def on_status(self, msg: object) -> None:
-        from common.messages import NavigationStatus
-
-        assert isinstance(msg, NavigationStatus)
+    def on_status(self, msg: NavigationStatus) -> None:
         if self.goal_id is not None and msg.goal_id != self.goal_id:
             return
         with self.changed:
@@ -108,15 +115,15 @@ class _Statuses:
             self.changed.notify_all()
 
 
-def _run(args: argparse.Namespace, topics: object, session: object, goal_id: str) -> int:
+def _run(args: argparse.Namespace, topics: Topics, session: zenoh.Session, goal_id: str) -> int:
     from common.bus import Publisher, TokenHolders, TypedSubscriber
     from common.messages import GoalCancel, NavigationGoal, NavigationStatus, Time
 
-    planners = TokenHolders(session, topics, "local_planner")  # type: ignore[arg-type]
+    planners = TokenHolders(session, topics, "local_planner")
     if not planners.wait(args.timeout_s):
         raise CliError(
             "no_local_planner",
-            f"antnav goal: no local planner on {topics.alive('local_planner')} "  # type: ignore[attr-defined]
+            f"antnav goal: no local planner on {topics.alive('local_planner')} "
             f"within {args.timeout_s:g} s",
             EXIT_NO_RESULT,
         )
@@ -127,14 +134,16 @@ def _run(args: argparse.Namespace, topics: object, session: object, goal_id: str
         topics.nav_status,
         NavigationStatus,
         statuses.on_status,
-        senders=planners,  # type: ignore[arg-type, attr-defined]
+        senders=planners,
     )
     try:
+        publisher: Publisher[GoalCancel] | Publisher[NavigationGoal]
         if args.cancel:
-            message: msgspec.Struct = GoalCancel(stamp=Time.now(), goal_id=args.goal_id or "")
-            publisher = Publisher(session, topics.goal_cancel, GoalCancel)  # type: ignore[arg-type, attr-defined]
+            cancel = GoalCancel(stamp=Time.now(), goal_id=args.goal_id or "")
+            cancels = Publisher(session, topics.goal_cancel, GoalCancel)
+            publisher, send = cancels, partial(cancels.publish, cancel)
         else:
-            message = NavigationGoal(
+            goal = NavigationGoal(
                 stamp=Time.now(),
                 goal_id=goal_id,
                 x=args.x,
@@ -143,9 +152,10 @@ def _run(args: argparse.Namespace, topics: object, session: object, goal_id: str
                 tolerance_m=args.tolerance_m,
                 time_limit_s=args.time_limit_s,
             )
-            publisher = Publisher(session, topics.goal, NavigationGoal)  # type: ignore[arg-type, attr-defined]
+            goals = Publisher(session, topics.goal, NavigationGoal)
+            publisher, send = goals, partial(goals.publish, goal)
         try:
-            return _send_and_follow(args, publisher, message, statuses, goal_id)
+            return _send_and_follow(args, send, statuses, goal_id)
         finally:
             publisher.undeclare()
     finally:
@@ -155,17 +165,17 @@ def _run(args: argparse.Namespace, topics: object, session: object, goal_id: str
 
 def _send_and_follow(
     args: argparse.Namespace,
-    publisher: object,
-    message: msgspec.Struct,
+    send: Callable[[], None],
     statuses: _Statuses,
     goal_id: str,
 ) -> int:
-    """Publish ``message`` until acknowledged, then wait for what the command waits for."""
+    """``send`` (publish the goal or the cancel) until acknowledged, then wait for what the
+    command waits for."""
     began = time.monotonic()
     deadline = began + args.timeout_s
     sent_at = -math.inf
 
-    def finished() -> object:
+    def finished() -> NavigationStatus | None:
         if args.cancel:  # canceled, or idle: there is nothing (left) to cancel
             latest = statuses.latest
             return latest if latest is not None and latest.status in ("canceled", "idle") else None
@@ -185,16 +195,13 @@ def _send_and_follow(
                         EXIT_NO_RESULT,
                     )
                 if now - sent_at >= RESEND_S:
-                    publisher.publish(message)  # type: ignore[attr-defined]
+                    send()
                     sent_at = now
             statuses.changed.wait(timeout=0.1)
     return _report(args, done, goal_id, time.monotonic() - began)
 
 
-def _report(args: argparse.Namespace, status: object, goal_id: str, wall_s: float) -> int:
-    from common.messages import NavigationStatus
-
-    assert isinstance(status, NavigationStatus)
+def _report(args: argparse.Namespace, status: NavigationStatus, goal_id: str, wall_s: float) -> int:
     result = {
         "goal_id": status.goal_id or goal_id,
         "status": status.status,

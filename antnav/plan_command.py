@@ -12,6 +12,7 @@ import argparse
 import math
 import re
 import sys
+from collections.abc import Sequence
 from pathlib import Path
 
 import msgspec
@@ -22,6 +23,7 @@ from common.arguments import positive_int
 from common.grid import Cell, GridError, OccupancyGrid
 from common.map_formats import MapFormatError
 from common.movingai_scen import ScenQuery, load_scen
+from services.global_planner.aco_params import ACOParams
 from services.global_planner.planner import (
     ALGORITHMS,
     NoPathError,
@@ -72,7 +74,7 @@ plain numbers (``-0.9``); this one anything that starts like a negative number (
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser._negative_number_matcher = NEGATIVE_NUMBER  # type: ignore[attr-defined]
+    parser._negative_number_matcher = NEGATIVE_NUMBER
     parser.add_argument(
         "--map",
         required=True,
@@ -212,7 +214,11 @@ def _load(text: str) -> OccupancyGrid:
 
 
 def _plan_one(
-    grid: OccupancyGrid, start: Cell, goal: Cell, args: argparse.Namespace, aco_params: object
+    grid: OccupancyGrid,
+    start: Cell,
+    goal: Cell,
+    args: argparse.Namespace,
+    aco_params: ACOParams | None,
 ) -> PlanResult:
     try:
         return plan(
@@ -222,7 +228,7 @@ def _plan_one(
             args.algorithm,
             seed=args.seed,
             allow_corner_cutting=args.allow_corner_cutting,
-            aco_params=aco_params,  # type: ignore[arg-type]
+            aco_params=aco_params,
         )
     except GridError as err:
         raise CliError("bad_cell", str(err)) from None
@@ -242,7 +248,9 @@ def _plan_one(
 # --- a .scen file of queries ----------------------------------------------------------
 
 
-def _run_queries(grid: OccupancyGrid, args: argparse.Namespace, aco_params: object) -> int:
+def _run_queries(
+    grid: OccupancyGrid, args: argparse.Namespace, aco_params: ACOParams | None
+) -> int:
     try:
         queries = load_scen(args.queries)
     except MapFormatError as err:
@@ -299,7 +307,7 @@ def _print_queries_header(grid: OccupancyGrid, args: argparse.Namespace) -> None
 
 
 def _query_row(number: int, line: dict[str, object]) -> str:
-    start, goal = human.pair(line["start_xy_m"]), human.pair(line["goal_xy_m"])  # type: ignore[arg-type]
+    start, goal = human.pair(_point(line, "start_xy_m")), human.pair(_point(line, "goal_xy_m"))
     if "error" in line:
         error = line["error"]
         assert isinstance(error, dict)
@@ -311,8 +319,22 @@ def _query_row(number: int, line: dict[str, object]) -> str:
         f"{line['length_m']:.2f}",
         f"{line['length']:.2f}",
         f"{line['optimal']:.2f}",
-        human.milliseconds(float(line["runtime_s"])),  # type: ignore[arg-type]
+        human.milliseconds(_number(line, "runtime_s")),
     )
+
+
+def _number(line: dict[str, object], key: str) -> float:
+    """A number of a query's JSON line (:func:`plan_json` and the ``.scen`` optimal length)."""
+    value = line[key]
+    assert isinstance(value, int | float), f"{key} = {value!r} is not a number"
+    return float(value)
+
+
+def _point(line: dict[str, object], key: str) -> Sequence[float]:
+    """A map-frame point of a query's JSON line (``start_xy_m``, ``goal_xy_m``)."""
+    value = line[key]
+    assert isinstance(value, list | tuple), f"{key} = {value!r} is not a point"
+    return value
 
 
 def _queries_total(outcomes: list[dict[str, object]]) -> str:
@@ -320,9 +342,9 @@ def _queries_total(outcomes: list[dict[str, object]]) -> str:
     optimal = sum(
         1
         for line in planned
-        if abs(float(line["length"]) - float(line["optimal"])) <= OPTIMAL_TOLERANCE  # type: ignore[arg-type]
+        if abs(_number(line, "length") - _number(line, "optimal")) <= OPTIMAL_TOLERANCE
     )
-    runtime_s = sum(float(line["runtime_s"]) for line in planned)  # type: ignore[arg-type]
+    runtime_s = sum(_number(line, "runtime_s") for line in planned)
     return (
         f"{len(outcomes)} queries: {len(planned)} planned, {len(outcomes) - len(planned)} failed; "
         f"{optimal} of {len(planned)} at the .scen optimal length; "

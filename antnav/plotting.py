@@ -16,6 +16,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
+from matplotlib.artist import Artist
 from matplotlib.axes import Axes
 from matplotlib.collections import LineCollection
 from matplotlib.patches import Circle, Rectangle
@@ -300,7 +301,7 @@ def animate_navigation(
     stamps = traj[:, 0].tolist()
     reach_m = max(0.6 * grid.cell_size_m, 1.5 * robot_radius_m)
 
-    def draw(frame: int) -> list[object]:
+    def draw(frame: int) -> list[Artist]:
         t = times[frame]
         upto = max(1, bisect_right(stamps, t + 1e-9))
         trail.set_data(traj[:upto, 1], traj[:upto, 2])

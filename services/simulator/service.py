@@ -85,7 +85,11 @@ class SimulatorService:
         """Makes this process's scenario goal ids its own (a restarted simulator's differ)."""
         # Commands and statuses only from the session holding the local planner's token.
         self.planners = TokenHolders(session, topics, LOCAL_PLANNER, self.mailbox.on_holders)
-        self._subscribers = [
+        self._subscribers: list[
+            TypedSubscriber[VelocityCommand]
+            | TypedSubscriber[NavigationStatus]
+            | TypedSubscriber[NavigationGoal]
+        ] = [
             TypedSubscriber(
                 session,
                 topics.cmd_vel,
@@ -141,7 +145,7 @@ class SimulatorService:
 
         scenario = self.scenario
         assert isinstance(scenario, Scenario)
-        x_m, y_m = scenario_grid(scenario).cell_center_xy(tuple(scenario.goal.cell))
+        x_m, y_m = scenario_grid(scenario).cell_center_xy(scenario.goal.cell)
         return NavigationGoal(
             stamp=Time.now(),
             goal_id=f"{scenario.name[:100]}#{number}-{self._goal_ids}",
@@ -315,12 +319,11 @@ class SimulatorService:
                 self.goal_pub.publish(goal)
             elif arrivals != mailbox.planner_arrivals:
                 self.goal_pub.publish(goal)  # a restarted local planner lost it
-            self.wait(
-                lambda seen_arrivals=arrivals: (
-                    ready_or_final() or mailbox.planner_arrivals != seen_arrivals
-                ),
-                self.first_deadline_s,
-            )
+
+            def ready_final_or_restarted(seen_arrivals: int = arrivals) -> bool:
+                return ready_or_final() or mailbox.planner_arrivals != seen_arrivals
+
+            self.wait(ready_final_or_restarted, self.first_deadline_s)
             if mailbox.planner_arrivals != arrivals and not ready_or_final():
                 arrivals = mailbox.planner_arrivals
                 continue

@@ -81,8 +81,8 @@ def run_lockstep(service: SimulatorService, core: SimulatorCore) -> None:
             break
         if answered():
             service.answer_ms.append(1000.0 * (time.perf_counter() - published))
-        for status in mailbox.take_unrecorded():
-            core.record_status(status)
+        for unrecorded in mailbox.take_unrecorded():
+            core.record_status(unrecorded)
         with mailbox.changed:
             command = mailbox.commands.get(tick)
             status = mailbox.statuses.get(tick)
@@ -131,8 +131,8 @@ def run_realtime(service: SimulatorService, core: SimulatorCore) -> None:
             next_tick_at, delay = time.perf_counter(), 0.0
         if delay > 0 and service.shutdown.wait(delay):
             return
-        for status in service.mailbox.take_unrecorded():
-            core.record_status(status)
+        for unrecorded in service.mailbox.take_unrecorded():
+            core.record_status(unrecorded)
         with service.mailbox.changed:
             command = service.mailbox.latest_command
             status = service.mailbox.final_status or service.mailbox.latest_status
