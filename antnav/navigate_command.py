@@ -32,6 +32,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--planner", choices=PLANNERS, default="improved", help="DWA variant")
     parser.add_argument(
+        "--planner-config",
+        metavar="FILE.toml",
+        help="the local planner's tuning (antnav config --defaults); its variant replaces "
+        "--planner",
+    )
+    parser.add_argument(
         "--seed", type=non_negative_int, help="ACO seed (default: the scenario's `seed`)"
     )
     parser.add_argument("--json", action="store_true", help="one JSON object on stdout")
@@ -123,14 +129,25 @@ def warm_up() -> None:
         navigate(scenario, planner, 0)  # type: ignore[arg-type]
 
 
-def run_navigation(scenario: Scenario, planner: str, seed: int | None) -> Any:
+def run_navigation(
+    scenario: Scenario, planner: str, seed: int | None, config_file: str | None = None
+) -> Any:
     """:func:`antnav.navigation.navigate`, its failures turned into CliErrors."""
     from antnav.navigation import navigate
     from services.global_planner.planner import NoPathError
+    from services.local_planner.config.files import PlannerConfigError, load_planner_config
+
+    config = None
+    if config_file is not None:
+        try:
+            config = load_planner_config(config_file)
+        except PlannerConfigError as err:
+            raise CliError("bad_planner_config", str(err)) from None
+        planner = config.variant
     from sim.scenario import ScenarioError
 
     try:
-        return navigate(scenario, planner, seed)  # type: ignore[arg-type]
+        return navigate(scenario, planner, seed, config=config)  # type: ignore[arg-type]
     except ScenarioError as err:
         raise CliError("bad_scenario", str(err)) from None
     except NoPathError as err:
@@ -166,7 +183,7 @@ def run(args: argparse.Namespace) -> int:
     check_output_path("--animate", args.animate, (".gif",))
     scenario = load(args.scenario)
     warm_up()
-    outcome = run_navigation(scenario, args.planner, args.seed)
+    outcome = run_navigation(scenario, args.planner, args.seed, args.planner_config)
     if args.plot:  # before printing, so a bad --plot path reports one error and nothing else
         write_plot(scenario, {args.planner: outcome}, args.plot, _title(scenario, outcome))
     if args.animate:

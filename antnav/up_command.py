@@ -89,6 +89,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "(implies --keep-running)",
     )
     parser.add_argument("--planner", choices=("traditional", "improved"), default="improved")
+    parser.add_argument(
+        "--planner-config", metavar="FILE.toml", help="the local planner's tuning (antnav config)"
+    )
     parser.add_argument("--seed", type=int, help="planner seed (default: the scenario's)")
     parser.add_argument("--restart", action="store_true", help="restart a service that crashes")
     parser.add_argument("--namespace", default="antnav", help="key prefix of this deployment")
@@ -117,11 +120,16 @@ def service_arguments(
 ) -> dict[str, list[str]]:
     """Each service's own arguments (the bus arguments are added by the deployment)."""
     seed = [] if args.seed is None else ["--seed", str(args.seed)]
+    tuning = (
+        ["--planner-config", str(Path(args.planner_config).resolve())]
+        if args.planner_config
+        else []
+    )
     clock = ["--realtime"] if args.realtime else ["--lockstep"]
     service_args: dict[str, list[str]] = {
         "map_server": ["--scenario", str(scenario)],
         "global_planner": [],
-        "local_planner": ["--scenario", str(scenario), "--planner", args.planner, *seed],
+        "local_planner": ["--scenario", str(scenario), "--planner", args.planner, *seed, *tuning],
         "simulator": [
             "--scenario",
             str(scenario),

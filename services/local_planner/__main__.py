@@ -60,6 +60,12 @@ def build_parser() -> argparse.ArgumentParser:
         help="DWA variant (default %(default)s)",
     )
     parser.add_argument(
+        "--planner-config",
+        metavar="FILE.toml",
+        help="the local planner's tuning (antnav config --defaults prints every field); "
+        "its variant replaces --planner",
+    )
+    parser.add_argument(
         "--global-algorithm",
         choices=ALGORITHMS,
         default="improved-aco",
@@ -92,45 +98,57 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    from services.local_planner.config.files import PlannerConfigError
     from services.local_planner.process import run
     from services.local_planner.robot_file import RobotFileError
     from sim.scenario import ScenarioError
 
     return service_main(
         SERVICE, argv, build_parser(), _setup, lambda args, prepared: run(args, *prepared),
-        input_errors=(ScenarioError, RobotFileError),
+        input_errors=(ScenarioError, RobotFileError, PlannerConfigError),
     )  # fmt: skip
 
 
 def _setup(args: argparse.Namespace) -> tuple[BusOptions, LocalPlannerSettings]:
     """Bus options and the planner settings (no standing goal: goals come from the bus)."""
+    import dataclasses
+
+    from services.local_planner.config.files import load_planner_config
+
+    options = options_from_args(args)
+    config = load_planner_config(args.planner_config) if args.planner_config else None
+    settings = _settings(args, options.robot)
+    if config is not None:
+        settings = dataclasses.replace(settings, variant=config.variant, planner_config=config)
+    return options, settings
+
+
+def _settings(args: argparse.Namespace, robot_name: str) -> LocalPlannerSettings:
+    """The robot from ``--scenario``, ``--robot-config`` or the paper's."""
     from services.local_planner.core import LocalPlannerSettings
     from services.local_planner.robot_file import RobotFile, load_robot_file
     from sim.shipped import load_named_scenario
 
-    options = options_from_args(args)
     if args.scenario is not None:
-        settings = LocalPlannerSettings.from_scenario(
+        return LocalPlannerSettings.from_scenario(
             load_named_scenario(args.scenario),
             args.planner,
             algorithm=args.global_algorithm,
             seed=args.seed,
-            robot=options.robot,
+            robot=robot_name,
             standing_goal=False,
         )
-        return options, settings
     robot = load_robot_file(args.robot_config) if args.robot_config else RobotFile()
-    settings = LocalPlannerSettings(
+    return LocalPlannerSettings(
         goal=None,
         limits=robot.limits(),
         variant=args.planner,
         algorithm=args.global_algorithm,
         seed=args.seed or 0,
         control_period_s=robot.control_period_s,
-        robot=options.robot,
+        robot=robot_name,
         detection_radius_m=robot.detection_radius_m,
     )
-    return options, settings
 
 
 if __name__ == "__main__":

@@ -340,6 +340,8 @@ class LocalPlannerCore(GoalHandling, PlanRequests, TickReporting):
             self.navigator = Navigator(
                 self.grid, goal_cell, self.settings.limits, self._config,
                 self.settings.detection_radius_m,
+                goal_xy_m=goal.exact_xy_on(self.grid), goal_tolerance_m=goal.tolerance_m,
+                goal_theta_rad=goal.theta_rad,
             )  # fmt: skip
             self._plan_id = ""
             self._final = None

@@ -59,6 +59,15 @@ class Goal:
         assert self.xy_m is not None
         return grid.xy_to_cell(*self.xy_m)
 
+    def exact_xy_on(self, grid: OccupancyGrid) -> tuple[float, float] | None:
+        """The goal point where it is not its cell's centre (None: the centre, which the
+        navigator takes by default)."""
+        if self.xy_m is None:
+            return None
+        cx, cy = grid.cell_center_xy(self.cell_on(grid))
+        x, y = self.xy_m
+        return None if abs(x - cx) <= 1e-9 and abs(y - cy) <= 1e-9 else (x, y)
+
     def describe(self) -> str:
         where = (
             f"({self.xy_m[0]:.2f}, {self.xy_m[1]:.2f}) m" if self.xy_m is not None

@@ -16,6 +16,7 @@ scenario mission.
 from __future__ import annotations
 
 import json
+import math
 import signal
 import subprocess
 import sys
@@ -34,6 +35,7 @@ from common.bus import (
 )
 from common.messages import (
     GoalCancel,
+    GroundTruth,
     MissionOutcome,
     NavigationGoal,
     NavigationStatus,
@@ -216,9 +218,17 @@ def test_two_goals_in_a_row_are_reached_and_each_has_its_outcome(
     first = _antnav_goal(hub, "--x", "8.5", "--y", "8.5", "--goal-id", "one", "--wait", "--json")
     assert first.returncode == 0, first.stderr
     assert json.loads(first.stdout)["reason_code"] == "reached"
-    second = _antnav_goal(hub, "--x", "8.5", "--y", "1.5", "--goal-id", "two", "--wait")
-    assert second.returncode == 0, second.stderr
-    assert second.stdout.startswith("goal two: reached"), second.stdout
+    with collect(hub.session, hub.bus.topics.ground_truth, GroundTruth) as truth:
+        second = _antnav_goal(
+            hub, "--x", "8.2", "--y", "1.8", "--theta", "1.5708", "--tolerance-m", "0.15",
+            "--goal-id", "two", "--wait",
+        )  # fmt: skip
+        assert second.returncode == 0, second.stderr
+        assert second.stdout.startswith("goal two: reached"), second.stdout
+        final = truth.wait_for(lambda m: len(m) >= 1, WAIT_S)[-1].robot
+    # the exact point within its tolerance (not the cell's centre), then the heading
+    assert math.hypot(final.x - 8.2, final.y - 1.8) <= 0.15 + 1e-6, final
+    assert abs(math.remainder(final.theta - 1.5708, math.tau)) <= math.radians(10.0), final
     seen = outcomes.wait_for(lambda m: {o.goal_id for o in m} >= {"one", "two"}, WAIT_S)
     by_goal = {o.goal_id: o for o in seen}
     assert by_goal["one"].reached and by_goal["two"].reached
