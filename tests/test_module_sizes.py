@@ -11,12 +11,9 @@ REPO = Path(__file__).resolve().parents[1]
 PRODUCTION_FOLDERS = ("common", "sim", "services", "antnav")
 MAX_MODULE_LINES = 450
 
-BEING_SPLIT = {
-    # Another engineer is splitting these right now (tracker issue 10); they are skipped
-    # until that lands.  Remove an entry once its module is under the limit.
-    "services/local_planner/core.py",
-    "services/local_planner/service.py",
-}
+BEING_SPLIT: set[str] = set()
+"""Modules skipped while someone splits them (none now); remove an entry once its module is
+under the limit."""
 
 
 def production_modules() -> list[Path]:
