@@ -43,8 +43,17 @@ def assert_same_grid(msg: MapMsg, expected: OccupancyGrid) -> None:
 
 def write_grid(path: Path, grid: OccupancyGrid, mtime_step_s: int) -> None:
     """Rewrite a text map and move its mtime forward (coarse-mtime file systems too)."""
-    path.write_text(format_text_grid(grid), encoding="utf-8")
-    bump_mtime(path, mtime_step_s)
+    write_whole(path, format_text_grid(grid), mtime_step_s)
+
+
+def write_whole(path: Path, text: str, mtime_step_s: int) -> None:
+    """Replace ``path`` at once (written beside it, then renamed, as editors save), its
+    mtime ``mtime_step_s`` past the old one: the 0.5 s poller never reads half a file."""
+    stamp = path.stat().st_mtime_ns + mtime_step_s * 1_000_000_000
+    staged = path.with_name(path.name + ".tmp")
+    staged.write_text(text, encoding="utf-8")
+    os.utime(staged, ns=(stamp, stamp))
+    os.replace(staged, path)
 
 
 def bump_mtime(path: Path, step_s: int) -> None:
@@ -163,8 +172,7 @@ def test_file_changes_publish_an_update_then_the_map(tmp_path: Path) -> None:
                 WAIT_S,
             )
             # Unreadable: logged, the old map kept and still served.
-            map_file.write_text("0 1 0\n0 x 0\n", encoding="utf-8")
-            bump_mtime(map_file, 3)
+            write_whole(map_file, "0 1 0\n0 x 0\n", 3)
             last = status.wait_for(
                 lambda msgs: bool(msgs) and msgs[-1].counters.get("reload_failures") == 1,
                 WAIT_S,
