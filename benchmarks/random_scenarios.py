@@ -60,8 +60,9 @@ def random_scenario(base: Scenario, k: int) -> Scenario:
     """Scenario ``k`` on ``base``'s map (see the module docstring)."""
     rng = np.random.default_rng(1000 + k)
     blocked = scenario_grid(base).blocked.copy()
-    start = tuple(base.start.cell or (0, 0))
-    goal = tuple(base.goal.cell)
+    start_row, start_col = base.start.cell or (0, 0)
+    start = (int(start_row), int(start_col))
+    goal = (int(base.goal.cell[0]), int(base.goal.cell[1]))
     path = astar(OccupancyGrid(blocked), start, goal)
     assert path is not None, f"{base.name}: no path"
     added = []
@@ -74,7 +75,7 @@ def random_scenario(base: Scenario, k: int) -> Scenario:
         if astar(OccupancyGrid(trial), start, goal) is None:
             continue
         blocked = trial
-        added.append(AddedCellsSpec(time_s=0.0, cells=[tuple(c) for c in cells]))
+        added.append(AddedCellsSpec(time_s=0.0, cells=[(int(r), int(c)) for r, c in cells]))
     moving = []
     for _ in range(int(rng.integers(1, 4))):
         crossing = path[int(rng.integers(3, len(path) - 3))]

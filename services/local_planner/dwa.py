@@ -264,9 +264,9 @@ class DWAPlanner:
         for critic in self._critics:
             if len(batch) == 0:
                 break
-            keep = critic.reject(batch)
-            if keep is not None:
-                batch = batch.subset(keep)
+            rejected = critic.reject(batch)
+            if rejected is not None:
+                batch = batch.subset(rejected)
         if len(batch) == 0:
             return _Evaluation(None, v_mps, w_rps, trajectories)
         raw: dict[str, np.ndarray] = {}

@@ -91,9 +91,9 @@ class NavCommand:
 class Navigator:
     """Follows a global plan with a DWA; see the module docstring for the policy.
 
-    ``config`` is a :class:`PlannerConfig` (a :class:`DWAConfig` is turned into
-    one, every addition on; None is :meth:`PlannerConfig.improved`).  After
-    construction ``config`` is the configuration in force: the passage-margin
+    ``given_config`` is a :class:`PlannerConfig` (a :class:`DWAConfig` is turned into
+    one, every addition on; None is :meth:`PlannerConfig.improved`).  ``config`` is
+    the configuration in force: the passage-margin
     behaviour may have narrowed ``collision.safety_margin_m`` for this map (and
     with ``passage_margin.from_route`` a plan may restore it, see
     :meth:`set_global_path`).
@@ -102,7 +102,8 @@ class Navigator:
     static_grid: OccupancyGrid
     goal: Cell
     limits: RobotLimits
-    config: PlannerConfig | DWAConfig | None = None
+    given_config: PlannerConfig | DWAConfig | None = None
+    """What the caller gave (``config`` is the configuration in force)."""
     detection_radius_m: float | None = None
     """The sensor's range; when given, speed is capped by :func:`sensing_speed_limit_mps`."""
     goal_xy_m: tuple[float, float] | None = field(default=None, kw_only=True)
@@ -111,6 +112,7 @@ class Navigator:
     """Reached within this of the goal point (None: ``navigator.goal_tolerance_m``)."""
     goal_theta_rad: float | None = field(default=None, kw_only=True)
     """The heading to turn to at the goal point before ``reached`` (None: any heading)."""
+    config: PlannerConfig = field(init=False)
     planner: DWAPlanner = field(init=False)
     known_grid: OccupancyGrid = field(init=False)
     sensed_cells: set[Cell] = field(default_factory=set)
@@ -124,7 +126,7 @@ class Navigator:
     _turning_at_goal: bool = field(default=False, init=False)
 
     def __post_init__(self) -> None:
-        config = as_planner_config(self.config)
+        config = as_planner_config(self.given_config)
         self._given_config = config
         self.speed_caps = self._speed_caps(passages=True)
         self.config = self.speed_caps.applied_to(config)

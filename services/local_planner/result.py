@@ -94,7 +94,9 @@ class ResultBuilder:
         ``raw`` holds each term's raw scores over ``index``; the first maximum wins.
         """
         normalised = {name: normalise(scores) for name, scores in raw.items()}
-        total = sum(weights[name] * normalised[name] for name in raw)
+        total = np.zeros(int(index.size))
+        for name in raw:  # in the terms' order, as Σ c_i · π(term_i) (Eq 4.7) was summed
+            total = total + weights[name] * normalised[name]
         best = int(np.argmax(total))
         chosen = int(index[best])
         v, w = float(v_mps[chosen]), float(w_rps[chosen])

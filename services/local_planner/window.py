@@ -147,4 +147,4 @@ def braking_admissible(
     with np.errstate(invalid="ignore"):
         v_ok = np.abs(v_mps) <= np.sqrt(2.0 * free_arc_m * limits.decel_mps2)
         w_ok = np.abs(w_rps) <= np.sqrt(2.0 * free_arc_m * limits.yaw_accel_rps2)
-    return v_ok & w_ok
+    return np.asarray(v_ok & w_ok)

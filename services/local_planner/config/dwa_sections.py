@@ -31,7 +31,7 @@ class Section(msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_only=T
     """A frozen configuration section: unknown fields are an error, every field has a default."""
 
 
-class WindowConfig(Section):
+class WindowConfig(Section, frozen=True):
     """The dynamic window (Eq 4.2) and the rollout (Eq 4.1) that predicts each sample."""
 
     control_period_s: Annotated[
@@ -86,7 +86,7 @@ class WindowConfig(Section):
         return max(1, round(self.control_period_s / self.rollout_step_s))
 
 
-class CollisionConfig(Section):
+class CollisionConfig(Section, frozen=True):
     """When a predicted pose collides (the rejection of Eq 4.2's admissible set)."""
 
     safety_margin_m: Annotated[
@@ -120,13 +120,13 @@ class CollisionConfig(Section):
     ] = 1.0
 
 
-class HeadingConfig(Section):
+class HeadingConfig(Section, frozen=True):
     """φ: 180° − the angle to the target at the trajectory's end (Eq 4.3)."""
 
     weight: Annotated[float, NonNegative, doc(_weight_doc + " Paper: c1 = 0.15.")] = 0.15
 
 
-class ClearanceConfig(Section):
+class ClearanceConfig(Section, frozen=True):
     """δ (κ in Eq 4.7): the trajectory's minimum clearance, capped."""
 
     weight: Annotated[float, NonNegative, doc(_weight_doc + " Paper: c2 = 0.15.")] = 0.15
@@ -140,13 +140,13 @@ class ClearanceConfig(Section):
     ] = 2.0
 
 
-class VelocityConfig(Section):
+class VelocityConfig(Section, frozen=True):
     """ϑ: the linear velocity; faster is better (Eq 4.3)."""
 
     weight: Annotated[float, NonNegative, doc(_weight_doc + " Paper: c3 = 0.2.")] = 0.2
 
 
-class TargetDistanceConfig(Section):
+class TargetDistanceConfig(Section, frozen=True):
     """δ_t: distance from the trajectory's end to the target (Eq 4.5), as a score."""
 
     weight: Annotated[
@@ -156,7 +156,7 @@ class TargetDistanceConfig(Section):
     ] = 0.2
 
 
-class GlobalPathConfig(Section):
+class GlobalPathConfig(Section, frozen=True):
     """δ_g: distance from the trajectory's end to its nearest next global-path node (Eq 4.6)."""
 
     weight: Annotated[
@@ -175,7 +175,7 @@ class GlobalPathConfig(Section):
     ] = 4.5
 
 
-class MovingWayConfig(Section):
+class MovingWayConfig(Section, frozen=True):
     """Addition: how far each trajectory's end stays off a moving obstacle's way ahead."""
 
     weight: Annotated[
@@ -195,7 +195,7 @@ class MovingWayConfig(Section):
     ] = 6.0
 
 
-class PassiveSafetyConfig(Section):
+class PassiveSafetyConfig(Section, frozen=True):
     """Addition: a command is admissible only if braking right after it is not run into."""
 
     enabled: Annotated[
@@ -208,7 +208,7 @@ class PassiveSafetyConfig(Section):
     ] = True
 
 
-class CriticsConfig(Section):
+class CriticsConfig(Section, frozen=True):
     """The evaluation terms, in the order of Eq 4.7, then the additions."""
 
     heading: HeadingConfig = HeadingConfig()
@@ -235,7 +235,7 @@ class CriticsConfig(Section):
         }
 
 
-class BrakingPlanConfig(Section):
+class BrakingPlanConfig(Section, frozen=True):
     """The braking-plan contact test shared by passive safety and the fallbacks."""
 
     rest_horizon_s: Annotated[
@@ -259,7 +259,7 @@ class BrakingPlanConfig(Section):
     ] = 3.0
 
 
-class SpeedCapLiftConfig(Section):
+class SpeedCapLiftConfig(Section, frozen=True):
     """Fallback 1: the navigator's speed cap yields to safety."""
 
     enabled: Annotated[
@@ -271,7 +271,7 @@ class SpeedCapLiftConfig(Section):
     ] = True
 
 
-class KeptPlanConfig(Section):
+class KeptPlanConfig(Section, frozen=True):
     """Fallback 2: keep following the braking plan that made the last command safe."""
 
     enabled: Annotated[
@@ -284,7 +284,7 @@ class KeptPlanConfig(Section):
     ] = True
 
 
-class EscapeSearchConfig(Section):
+class EscapeSearchConfig(Section, frozen=True):
     """Fallback 3: plans over the whole velocity space, held 1–3 s, then braking."""
 
     enabled: Annotated[
@@ -307,7 +307,7 @@ class EscapeSearchConfig(Section):
             raise ConfigFieldError("holds_s", list(self.holds_s), "must be positive hold times")
 
 
-class DelayedContactConfig(Section):
+class DelayedContactConfig(Section, frozen=True):
     """Fallback 4: when braking is run into too, the sample touched latest, with most room."""
 
     enabled: Annotated[
@@ -320,7 +320,7 @@ class DelayedContactConfig(Section):
     ] = True
 
 
-class FallbacksConfig(Section):
+class FallbacksConfig(Section, frozen=True):
     """What happens when nothing is admissible, in chain order; braking always ends it."""
 
     speed_cap_lift: SpeedCapLiftConfig = SpeedCapLiftConfig()

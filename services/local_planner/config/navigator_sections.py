@@ -14,7 +14,7 @@ from msgspec import Meta
 from services.local_planner.config.dwa_sections import NonNegative, Positive, Section, doc
 
 
-class ProgressConfig(Section):
+class ProgressConfig(Section, frozen=True):
     """When to ask for a new global plan, and when to give up (Nav2's progress checker)."""
 
     distance_m: Annotated[
@@ -39,7 +39,7 @@ class ProgressConfig(Section):
     ] = 4
 
 
-class TrackingConfig(Section):
+class TrackingConfig(Section, frozen=True):
     """Which node of a path the robot is heading for."""
 
     acceptance_radius_cells: Annotated[
@@ -52,7 +52,7 @@ class TrackingConfig(Section):
     ] = 8
 
 
-class LookaheadConfig(Section):
+class LookaheadConfig(Section, frozen=True):
     """Addition, traditional DWA: aim a little ahead along the unpruned cell path."""
 
     enabled: Annotated[
@@ -68,7 +68,7 @@ class LookaheadConfig(Section):
     distance_m: Annotated[float, Positive, doc("How far ahead along the path.")] = 2.0
 
 
-class SensingSpeedCapConfig(Section):
+class SensingSpeedCapConfig(Section, frozen=True):
     """Addition: no faster than the robot can stop within what its sensor sees."""
 
     enabled: Annotated[
@@ -87,7 +87,7 @@ class SensingSpeedCapConfig(Section):
     ] = 0.5
 
 
-class PassageMarginConfig(Section):
+class PassageMarginConfig(Section, frozen=True):
     """Addition: the safety margin gives way in one-cell passages, and the speed follows."""
 
     enabled: Annotated[
@@ -117,7 +117,7 @@ class PassageMarginConfig(Section):
     ] = True
 
 
-class RotateInPlaceConfig(Section):
+class RotateInPlaceConfig(Section, frozen=True):
     """Addition: far off the target, brake while turning toward it, then turn in place."""
 
     enabled: Annotated[
@@ -135,7 +135,7 @@ class RotateInPlaceConfig(Section):
     ] = 60.0
 
 
-class RecoveryConfig(Section):
+class RecoveryConfig(Section, frozen=True):
     """Addition: after a no-progress replan, turn away from the nearest obstacle and back off."""
 
     enabled: Annotated[
@@ -155,7 +155,7 @@ class RecoveryConfig(Section):
     speed_mps: Annotated[float, Positive, doc("The back-off's top speed.")] = 0.3
 
 
-class FootprintFittingConfig(Section):
+class FootprintFittingConfig(Section, frozen=True):
     """Addition, improved DWA: pruned segments a robot of radius r cannot follow are refined."""
 
     enabled: Annotated[
@@ -179,7 +179,7 @@ class FootprintFittingConfig(Section):
     ] = True
 
 
-class SubgoalRoomConfig(Section):
+class SubgoalRoomConfig(Section, frozen=True):
     """Addition, improved DWA: a sub-goal is left only once the next one is in sight with room."""
 
     enabled: Annotated[
@@ -198,7 +198,7 @@ class SubgoalRoomConfig(Section):
     ] = True
 
 
-class NavigatorConfig(Section):
+class NavigatorConfig(Section, frozen=True):
     """The decision loop around the DWA and its behaviours."""
 
     goal_tolerance_m: Annotated[

@@ -65,7 +65,7 @@ _ADDITIONS: dict[str, tuple[str, ...]] = {
 """Every behaviour beyond the paper → the field that switches it (False or 0 is off)."""
 
 
-class PlannerConfig(Section):
+class PlannerConfig(Section, frozen=True):
     """Everything the local planner decides: the DWA's sections and the navigator's."""
 
     variant: DWAVariant = "improved"

@@ -68,27 +68,27 @@ class TrajectoryBatch:
 
     @cached_property
     def v_mps(self) -> np.ndarray:
-        return self._v[self.index]
+        return np.asarray(self._v[self.index])
 
     @cached_property
     def w_rps(self) -> np.ndarray:
-        return self._w[self.index]
+        return np.asarray(self._w[self.index])
 
     @cached_property
     def end_x_m(self) -> np.ndarray:
-        return self._rollout.end_x_m[self.index]
+        return np.asarray(self._rollout.end_x_m[self.index])
 
     @cached_property
     def end_y_m(self) -> np.ndarray:
-        return self._rollout.end_y_m[self.index]
+        return np.asarray(self._rollout.end_y_m[self.index])
 
     @cached_property
     def end_theta_rad(self) -> np.ndarray:
-        return self._rollout.end_theta_rad[self.index]
+        return np.asarray(self._rollout.end_theta_rad[self.index])
 
     @cached_property
     def min_clearance_m(self) -> np.ndarray:
-        return self._rollout.min_clearance_m[self.index]
+        return np.asarray(self._rollout.min_clearance_m[self.index])
 
 
 class Critic(Protocol):

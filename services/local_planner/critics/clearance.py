@@ -14,7 +14,7 @@ def clearance_critic(min_clearance_m: np.ndarray, clearance_cap_m: float) -> np.
     Beyond ``clearance_cap_m`` more room stops counting (see
     :class:`services.local_planner.config.ClearanceConfig`).
     """
-    return np.minimum(min_clearance_m, clearance_cap_m)
+    return np.asarray(np.minimum(min_clearance_m, clearance_cap_m))
 
 
 class ClearanceCritic(ScoringCritic):

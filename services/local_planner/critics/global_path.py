@@ -23,7 +23,7 @@ def global_path_critic(
         return np.zeros(np.shape(end_x_m))
     dx = end_x_m[:, None] - nodes[None, :, 0]
     dy = end_y_m[:, None] - nodes[None, :, 1]
-    return -np.sqrt((dx * dx + dy * dy).min(axis=1))
+    return np.asarray(-np.sqrt((dx * dx + dy * dy).min(axis=1)))
 
 
 def nodes_within_lookahead(path_nodes_xy_m: np.ndarray, lookahead_m: float) -> np.ndarray:

@@ -21,7 +21,7 @@ def heading_critic(
     """
     bearing = np.arctan2(target_xy_m[1] - end_y_m, target_xy_m[0] - end_x_m)
     deviation = np.abs((bearing - end_theta_rad + np.pi) % (2.0 * np.pi) - np.pi)
-    return np.pi - deviation
+    return np.asarray(np.pi - deviation)
 
 
 class HeadingCritic(ScoringCritic):

@@ -25,7 +25,7 @@ class PassiveSafetyCritic(ScoringCritic):
         step = self.context()
         if step.moving.shape[0] == 0:
             return None
-        return np.isinf(step.plans.contact_s(batch.v_mps, batch.w_rps))
+        return np.asarray(np.isinf(step.plans.contact_s(batch.v_mps, batch.w_rps)))
 
     def score(self, batch: TrajectoryBatch) -> None:
         return None

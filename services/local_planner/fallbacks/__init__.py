@@ -82,7 +82,7 @@ class FallbackChain:
                 np.array([result.v_mps]), np.array([result.w_rps]),
                 hold_steps=0 if not result.admissible else None, ramp=True,
             )[0]  # fmt: skip
-            if best[1].contact_s > answer_contact_s:  # type: ignore[operator]
+            if best[1].contact_s > answer_contact_s:
                 return self._chosen(*best)
         return self._chosen(*answer)
 

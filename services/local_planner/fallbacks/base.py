@@ -56,6 +56,9 @@ class Proposal:
         return self.contact_s is not None and np.isinf(self.contact_s)
 
 
+FallbackKind = Literal["plan", "last resort"]
+
+
 class Fallback(Protocol):
     """One named way out when nothing in the window is admissible.
 
@@ -65,8 +68,10 @@ class Fallback(Protocol):
     what the window itself answers.
     """
 
-    name: str
-    kind: Literal["plan", "last resort"]
+    @property
+    def name(self) -> str: ...
+    @property
+    def kind(self) -> FallbackKind: ...
 
     def propose(self, ctx: FallbackContext) -> Proposal | None:
         """A command for this step, or None when this fallback does not apply."""

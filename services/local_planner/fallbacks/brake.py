@@ -4,14 +4,14 @@ from __future__ import annotations
 
 from dataclasses import replace
 
-from services.local_planner.fallbacks.base import FallbackContext, Proposal
+from services.local_planner.fallbacks.base import FallbackContext, FallbackKind, Proposal
 
 
 class Brake:
     """v toward 0 by v̇_d·Δt, w toward 0 by ẇ·Δt; ``admissible`` False.  Always applies."""
 
     name = "brake"
-    kind = "last resort"
+    kind: FallbackKind = "last resort"
 
     def propose(self, ctx: FallbackContext) -> Proposal:
         step = ctx.step

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from services.local_planner.fallbacks.base import FallbackContext, Proposal
+from services.local_planner.fallbacks.base import FallbackContext, FallbackKind, Proposal
 
 
 class DelayedContact:
@@ -18,7 +18,7 @@ class DelayedContact:
     """
 
     name = "delayed_contact"
-    kind = "last resort"
+    kind: FallbackKind = "last resort"
 
     def propose(self, ctx: FallbackContext) -> Proposal | None:
         if not ctx.threatened:

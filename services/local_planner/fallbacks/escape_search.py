@@ -7,7 +7,7 @@ import numpy as np
 from common.robot import RobotLimits
 from services.local_planner.braking_plans import Plan
 from services.local_planner.config import EscapeSearchConfig, WindowConfig
-from services.local_planner.fallbacks.base import FallbackContext, Proposal
+from services.local_planner.fallbacks.base import FallbackContext, FallbackKind, Proposal
 
 
 def escape_plans(
@@ -36,7 +36,7 @@ class EscapeSearch:
     """
 
     name = "escape_search"
-    kind = "plan"
+    kind: FallbackKind = "plan"
 
     def __init__(
         self, config: EscapeSearchConfig, window: WindowConfig, limits: RobotLimits

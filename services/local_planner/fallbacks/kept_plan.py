@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from services.local_planner.braking_plans import Plan
 from services.local_planner.config import WindowConfig
-from services.local_planner.fallbacks.base import FallbackContext, Proposal
+from services.local_planner.fallbacks.base import FallbackContext, FallbackKind, Proposal
 from services.local_planner.result import DWAResult
 
 
@@ -20,7 +20,7 @@ class KeptBrakingPlan:
     """
 
     name = "kept_braking_plan"
-    kind = "plan"
+    kind: FallbackKind = "plan"
 
     def __init__(self, window: WindowConfig) -> None:
         self._window = window

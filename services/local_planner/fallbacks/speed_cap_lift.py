@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 
-from services.local_planner.fallbacks.base import FallbackContext, Proposal
+from services.local_planner.fallbacks.base import FallbackContext, FallbackKind, Proposal
 
 
 class SpeedCapLift:
@@ -16,7 +16,7 @@ class SpeedCapLift:
     """
 
     name = "speed_cap_lift"
-    kind = "plan"
+    kind: FallbackKind = "plan"
 
     def propose(self, ctx: FallbackContext) -> Proposal | None:
         if not ctx.threatened or ctx.uncapped is None:
