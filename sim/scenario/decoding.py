@@ -101,24 +101,42 @@ def _reject_non_finite(data: Any, source: str, path: str = "") -> None:
             _reject_non_finite(value, source, f"{path}[{i}]")
 
 
-_AT = re.compile(r"^(?P<problem>.*?)(?: - at `\$(?P<path>[^`]*)`)?$")
+_AT = re.compile(r"^(?P<problem>.*?)(?: - at `\$(?P<path>[^`]*)`)?$", re.DOTALL)
+"""msgspec's message; DOTALL: a key may hold a newline (``"\\name"`` in TOML)."""
+
+
+_NAMED_FIELD = r"Object (missing required|contains unknown) field `([^`]+)`"
 
 
 def _from_validation_error(err: msgspec.ValidationError, data: Any, source: str) -> ScenarioError:
-    """Turn msgspec's message (``... - at `$.a[0].b` ``) into field path + offending value."""
+    """Turn msgspec's message (``... - at `$.a[0].b` ``) into field path + offending value.
+
+    A key may hold any character (``"\\name"`` in TOML is a newline): the field is shown
+    with unprintable characters escaped, so the error stays one line.
+    """
     match = _AT.match(str(err))
     assert match is not None
-    problem = match["problem"]
+    problem = _printable(match["problem"])
     field = (match["path"] or "").lstrip(".")
-    named = re.match(r"Object (missing required|contains unknown) field `([^`]+)`", problem)
+    named = re.match(
+        r"Object (missing required|contains unknown) field `([^`]+)`", match["problem"]
+    )
     if named:
         field = f"{field}.{named[2]}" if field else named[2]
         if named[1] == "missing required":
-            return ScenarioError(source, field, MISSING, "missing required field")
-        return ScenarioError(source, field, _lookup(data, field), "unknown field")
+            return ScenarioError(source, _printable(field), MISSING, "missing required field")
+        return ScenarioError(source, _printable(field), _lookup(data, field), "unknown field")
     return ScenarioError(
-        source, field or "<root>", _lookup(data, field), problem[0].lower() + problem[1:]
+        source,
+        _printable(field) or "<root>",
+        _lookup(data, field),
+        problem[0].lower() + problem[1:],
     )
+
+
+def _printable(text: str) -> str:
+    """``text`` with every unprintable character escaped (``\\n``, ``\\x00``)."""
+    return "".join(c if c.isprintable() else c.encode("unicode_escape").decode() for c in text)
 
 
 def _lookup(data: Any, field: str) -> Any:

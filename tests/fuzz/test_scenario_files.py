@@ -285,3 +285,15 @@ def test_an_obstacle_faster_than_any_message_can_say_is_refused(tmp_path: Path) 
     path.write_text(to_toml(data))
     err = check_loads_or_names_the_problem(path)
     assert err is not None and err.field == "moving_obstacles[0].speed_mps", err
+
+
+def test_a_key_with_a_newline_is_named_on_one_line(tmp_path: Path) -> None:
+    """Found by the byte mutations: ``"\\name"`` is a key holding a newline; msgspec's
+    message then spans two lines, and the error must still be one (the key escaped)."""
+    data = shipped_data("sample-small")
+    path = tmp_path / "newline.toml"
+    path.write_text(
+        '"\\name" = "sample"\n' + to_toml({k: v for k, v in data.items() if k != "name"})
+    )
+    err = check_loads_or_names_the_problem(path)
+    assert err is not None and str(err) == f"{path}: \\name = 'sample': unknown field", err
