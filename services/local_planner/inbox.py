@@ -14,7 +14,7 @@ SENSED_KEPT = 64
 """Sensor readings kept for odometry not yet handled (older ones are dropped)."""
 
 
-@dataclass(frozen=True)
+@dataclass
 class Event:
     """One thing for the main loop: a message (``map``/``odom``) or a liveliness change."""
 
@@ -29,10 +29,29 @@ class Inbox:
         self._events: deque[Event] = deque()
         self._changed = threading.Condition()
         self._sensed: dict[int, SensedObstaclesMsg] = {}
+        self._goal_slot: Event | None = None
+        self.goals_replaced = 0
+        """Goals and cancels replaced by a newer one before they were handled."""
 
     def put(self, kind: str, item: Any) -> None:
         with self._changed:
             self._events.append(Event(kind, item))
+            if kind == "cancel":
+                self._goal_slot = None  # a later goal comes after the cancel
+            self._changed.notify_all()
+
+    def put_goal(self, item: Any) -> None:
+        """A goal (from anyone): only the newest waits.  One event holds the place of the
+        first not yet handled; later ones replace its item, so a flood of goals neither
+        grows the queue nor delays the odometry behind it.  A cancel ends the run: goals
+        after it queue behind it, so the order goal, cancel, goal is kept."""
+        with self._changed:
+            if self._goal_slot is not None:
+                self._goal_slot.item = item
+                self.goals_replaced += 1
+            else:
+                self._goal_slot = Event("goal", item)
+                self._events.append(self._goal_slot)
             self._changed.notify_all()
 
     def put_sensed(self, msg: SensedObstaclesMsg) -> None:
@@ -46,7 +65,10 @@ class Inbox:
         with self._changed:
             if not self._changed.wait_for(lambda: bool(self._events), timeout=timeout_s):
                 return None
-            return self._events.popleft()
+            event = self._events.popleft()
+            if event is self._goal_slot:
+                self._goal_slot = None
+            return event
 
     def newer_odometry_queued(self, accept: Callable[[Any], bool] = lambda _: True) -> bool:
         """Whether an odometry that ``accept`` takes is queued."""
@@ -56,7 +78,7 @@ class Inbox:
     def goal_queued(self) -> bool:
         """Whether a goal or a cancel waits (it may end the mission being planned)."""
         with self._changed:
-            return any(event.kind in ("goal", "cancel") for event in self._events)
+            return self._goal_slot is not None or any(e.kind == "cancel" for e in self._events)
 
     def wait_for_odometry(self, timeout_s: float) -> bool:
         """Whether an odometry is (or within ``timeout_s`` gets) queued."""

@@ -202,7 +202,7 @@ class LocalPlannerService(PlanAsking):
                 session,
                 topics.goal,
                 NavigationGoal,
-                lambda m: self.inbox.put("goal", m),
+                self.inbox.put_goal,
                 counters=counters,
             ),
             TypedSubscriber(
@@ -233,6 +233,7 @@ class LocalPlannerService(PlanAsking):
             "odometry_off_the_map": core.odometry_rejected,
             "goals_received": core.goals_received,
             "goals_repeated": core.goals_repeated,
+            "goals_replaced": self.inbox.goals_replaced,
         }
         return {**self.counters.as_status_counters(), **self.stats, **extra}
 

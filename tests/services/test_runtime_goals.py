@@ -305,3 +305,19 @@ def test_antnav_up_keep_running_takes_goals_after_its_mission(tmp_path: Path) ->
     assert process.returncode == 0, out
     final = json.loads(out.strip().splitlines()[-1])
     assert [m["reached"] for m in final["missions"]] == [True, True], final
+
+
+def test_a_goal_flood_keeps_one_goal_waiting_and_the_order_around_a_cancel() -> None:
+    from services.local_planner.inbox import Inbox
+
+    inbox = Inbox()
+    for n in range(10_000):  # a stranger's flood: the queue does not grow
+        inbox.put_goal(_goal(f"g{n}", 1.5, 1.5))
+    inbox.put("cancel", GoalCancel(stamp=Time.now()))
+    inbox.put_goal(_goal("after", 2.5, 2.5))
+    events = [inbox.get(0.0) for _ in range(3)]
+    assert inbox.get(0.0) is None
+    assert [(e.kind, getattr(e.item, "goal_id", "")) for e in events if e is not None] == [
+        ("goal", "g9999"), ("cancel", ""), ("goal", "after"),
+    ]  # fmt: skip
+    assert inbox.goals_replaced == 9_999
