@@ -155,7 +155,7 @@ def _run(args: argparse.Namespace, topics: Topics, session: zenoh.Session, goal_
             goals = Publisher(session, topics.goal, NavigationGoal)
             publisher, send = goals, partial(goals.publish, goal)
         try:
-            return _send_and_follow(args, send, statuses, goal_id)
+            return _send_and_follow(args, send, statuses, goal_id, lambda: bool(planners.zids))
         finally:
             publisher.undeclare()
     finally:
@@ -168,9 +168,10 @@ def _send_and_follow(
     send: Callable[[], None],
     statuses: _Statuses,
     goal_id: str,
+    planner_alive: Callable[[], bool],
 ) -> int:
     """``send`` (publish the goal or the cancel) until acknowledged, then wait for what the
-    command waits for."""
+    command waits for — unless the local planner goes away first (nobody would end it)."""
     began = time.monotonic()
     deadline = began + args.timeout_s
     sent_at = -math.inf
@@ -197,6 +198,12 @@ def _send_and_follow(
                 if now - sent_at >= RESEND_S:
                     send()
                     sent_at = now
+            elif not planner_alive():
+                raise CliError(
+                    "local_planner_gone",
+                    f"antnav goal: the local planner went away before goal {goal_id} ended",
+                    EXIT_NO_RESULT,
+                )
             statuses.changed.wait(timeout=0.1)
     return _report(args, done, goal_id, time.monotonic() - began)
 

@@ -321,3 +321,32 @@ def test_a_goal_flood_keeps_one_goal_waiting_and_the_order_around_a_cancel() -> 
         ("goal", "g9999"), ("cancel", ""), ("goal", "after"),
     ]  # fmt: skip
     assert inbox.goals_replaced == 9_999
+
+
+def test_antnav_goal_wait_exits_3_when_the_local_planner_goes_away() -> None:
+    with ExitStack() as stack:
+        hub = stack.enter_context(open_local_hub(namespace=unique_namespace("goals-gone")))
+        topics = hub.bus.topics
+        planner = None
+        for module, args in (
+            ("services.map_server", ["--scenario", SCENARIO]),
+            ("services.global_planner", []),
+            ("services.local_planner", []),
+            ("services.simulator", ["--scenario", SCENARIO, "--no-scenario-goal", "--realtime"]),
+        ):
+            service = stack.enter_context(run_service(module, args, hub))
+            planner = service if module == "services.local_planner" else planner
+        wait_for_services(hub.session, topics, ["local_planner", "simulator"], WAIT_S)
+        assert planner is not None
+        waiting = subprocess.Popen(
+            [sys.executable, "-m", "antnav.cli", "goal", "--x", "8.5", "--y", "8.5", "--wait",
+             "--timeout-s", "120", *hub.bus.cli_args()],
+            cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        )  # fmt: skip
+        with collect(hub.session, topics.nav_status, NavigationStatus) as statuses:
+            statuses.wait_for(lambda m: any(s.status == "following" for s in m), WAIT_S)
+        planner.process.send_signal(signal.SIGTERM)  # a clean stop: its token goes
+        _, err = waiting.communicate(timeout=WAIT_S)
+        planner.process.wait(timeout=WAIT_S)  # stopped before the teardown signals it again
+    assert waiting.returncode == 3, err
+    assert "the local planner went away before goal" in err, err
