@@ -34,6 +34,7 @@ from typing import TYPE_CHECKING
 import msgspec
 from tqdm import tqdm
 
+from antnav.claims.report import Machine, machine
 from antnav.errors import EXIT_OK, CliError
 
 if TYPE_CHECKING:
@@ -197,13 +198,6 @@ class RowSummary(msgspec.Struct, frozen=True, kw_only=True):
     records: list[RunRecord]
 
 
-class Machine(msgspec.Struct, frozen=True, kw_only=True):
-    cpus: int | None
-    cpu_model: str
-    load_before: list[float]
-    load_after: list[float]
-
-
 class AblationReport(msgspec.Struct, frozen=True, kw_only=True):
     command: str
     scenarios: list[str]
@@ -270,23 +264,6 @@ def format_ablation_table(report: AblationReport) -> str:
     return "\n".join(lines) + "\n"
 
 
-def _machine(load_before: Sequence[float]) -> Machine:
-    model = "unknown"
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                model = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
-    return Machine(
-        cpus=os.cpu_count(),
-        cpu_model=model,
-        load_before=[round(x, 2) for x in load_before],
-        load_after=[round(x, 2) for x in os.getloadavg()],
-    )
-
-
 # --- the command -------------------------------------------------------------------
 
 
@@ -328,7 +305,7 @@ def run_ablation(args: argparse.Namespace) -> int:
         command=command,
         scenarios=[s.name for s in scenarios],
         seeds=args.seeds,
-        machine=_machine(load_before),
+        machine=machine(load_before),
         rows=summaries,
     )
     table = format_ablation_table(report)

@@ -32,7 +32,6 @@ from __future__ import annotations
 
 import argparse
 import os
-from collections.abc import Sequence
 from pathlib import Path
 
 import msgspec
@@ -50,7 +49,16 @@ from antnav.claims.measures import (
     mean_distance_to_path_m,
     total_compute_ms,
 )
-from antnav.claims.report import Claim, ClaimsReport, Machine, PaperNumbers, Rule, Sample, Verdict
+from antnav.claims.report import (
+    Claim,
+    ClaimsReport,
+    Machine,
+    PaperNumbers,
+    Rule,
+    Sample,
+    Verdict,
+    machine,
+)
 from antnav.claims.table import format_claims_table
 from antnav.claims.verdicts import (
     NEAR_OPTIMAL_PCT,
@@ -92,23 +100,6 @@ def add_arguments(
     claims.add_argument("--out", default="out/experiments", help="folder for claims.md/.json")
     claims.add_argument("--no-progress", action="store_true")
     claims.set_defaults(handler=run_claims)
-
-
-def machine(load_before: Sequence[float]) -> Machine:
-    model = "unknown"
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                model = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
-    return Machine(
-        cpus=os.cpu_count(),
-        cpu_model=model,
-        load_before=[round(x, 2) for x in load_before],
-        load_after=[round(x, 2) for x in os.getloadavg()],
-    )
 
 
 def run_claims(args: argparse.Namespace) -> int:

@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import os
+from collections.abc import Sequence
+from pathlib import Path
 from typing import Literal
 
 import msgspec
@@ -57,6 +60,23 @@ class Machine(msgspec.Struct, frozen=True, kw_only=True):
     load_before: list[float]
     """1, 5, 15 min load averages when the runs began."""
     load_after: list[float]
+
+
+def machine(load_before: Sequence[float]) -> Machine:
+    model = "unknown"
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                model = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    return Machine(
+        cpus=os.cpu_count(),
+        cpu_model=model,
+        load_before=[round(x, 2) for x in load_before],
+        load_after=[round(x, 2) for x in os.getloadavg()],
+    )
 
 
 class ClaimsReport(msgspec.Struct, frozen=True, kw_only=True):
