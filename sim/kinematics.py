@@ -37,7 +37,8 @@ def wrap_angle_rad(theta_rad: float) -> float:
 
 def _sinc(a: np.ndarray | float) -> np.ndarray | float:
     """Unnormalised sinc, ``sin(a) / a`` with ``sinc(0) = 1`` (numpy's sinc is ``sin(πx)/(πx)``)."""
-    return np.sinc(np.asarray(a) / math.pi)
+    value: np.ndarray = np.sinc(np.asarray(a) / math.pi)
+    return value
 
 
 def arc_poses(

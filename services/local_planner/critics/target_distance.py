@@ -16,7 +16,8 @@ def target_distance_critic(
     Eq 4.7 maximises a sum but δ_t is a distance (smaller is better), so it
     enters negated.
     """
-    return -np.hypot(end_x_m - target_xy_m[0], end_y_m - target_xy_m[1])
+    distance_m: np.ndarray = np.hypot(end_x_m - target_xy_m[0], end_y_m - target_xy_m[1])
+    return -distance_m
 
 
 class TargetDistanceCritic(ScoringCritic):
