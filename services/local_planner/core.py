@@ -107,9 +107,13 @@ class LocalPlannerSettings:
     ) -> LocalPlannerSettings:
         """The settings ``navigate(scenario, variant, seed)`` uses; with ``standing_goal``
         False, without the scenario's goal (goals come from :meth:`LocalPlannerCore.on_goal`)."""
+        from services.local_planner.config.files import scenario_planner_config
         from sim.scenario import Scenario
 
         assert isinstance(scenario, Scenario)
+        planner_config = None
+        if scenario.planner:  # validated when the scenario was loaded
+            planner_config = scenario_planner_config(scenario.planner, variant)
         return cls(
             goal=tuple(scenario.goal.cell) if standing_goal else None,  # type: ignore[arg-type]
             limits=scenario.robot,
@@ -119,6 +123,7 @@ class LocalPlannerSettings:
             control_period_s=scenario.control_period_s,
             robot=robot,
             detection_radius_m=scenario.detection_radius_m,
+            planner_config=planner_config,
         )
 
     def dwa_config(self) -> DWAConfig | PlannerConfig:

@@ -88,6 +88,10 @@ class Scenario(msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_only=
     added_cells: list[AddedCellsSpec] = []
     moving_obstacles: list[MovingObstacleSpec] = []
     seed: Annotated[int, msgspec.Meta(ge=0, le=MAX_SEED)] = 0
+    planner: dict[str, Any] = {}
+    """``[planner]``: the local planner's tuning for this scenario, the tables of
+    ``antnav config --defaults`` (any subset), laid over the preset of the DWA variant
+    run unless the table names its own ``preset``; ``--planner-config`` replaces it."""
 
     def with_overrides(self, **changes: Any) -> Scenario:
         """A copy with top-level fields replaced (``msgspec.structs.replace``); not re-validated."""

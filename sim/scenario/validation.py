@@ -11,7 +11,7 @@ from common.grid import Cell, OccupancyGrid
 from common.messages import MAX_ANGLE_RAD, MAX_COORDINATE_M, MAX_SPEED_MPS, MIN_CELL_SIZE_M
 from common.robot import MIN_RADIUS_M, RobotLimits
 from sim.collision import footprint_hits_grid
-from sim.scenario.errors import ScenarioError
+from sim.scenario.errors import MISSING, ScenarioError
 from sim.scenario.file_format import Scenario, StartSpec
 from sim.scenario.limits import MAX_CONTROL_PERIOD_S, MAX_ROBOT_LIMIT, MAX_TICKS
 from sim.scenario.static_map import scenario_grid
@@ -23,6 +23,7 @@ def validate_scenario(
     """Checks the types cannot express: map choice, cells on the map and free, routes, limits."""
     _validate_robot(scenario.robot, source)
     _validate_timing(scenario, source)
+    _validate_planner_table(scenario, source)
     grid = grid if grid is not None else scenario_grid(scenario, source=source)
     _validate_extent(grid, scenario, source)
     radius_m = scenario.robot.radius_m
@@ -90,6 +91,33 @@ def validate_scenario(
         if obstacle.route_cells is not None:
             for j, cell in enumerate(obstacle.route_cells):
                 _require_on_map(grid, cell, f"{prefix}.route_cells[{j}]", source)
+
+
+def _validate_planner_table(scenario: Scenario, source: str) -> None:
+    """``[planner]`` decodes over both variants' presets (the variant is chosen at run time)."""
+    if not scenario.planner:
+        return
+    # the local planner owns the schema; a lazy import keeps loading scenarios cheap
+    from services.local_planner.config import files
+
+    if "variant" in scenario.planner:
+        raise ScenarioError(
+            source, "planner.variant", scenario.planner["variant"],
+            "is chosen when the scenario runs (--planner), not in the scenario",
+        )  # fmt: skip
+    preset = scenario.planner.get("preset")
+    if preset not in (None, "paper"):
+        raise ScenarioError(
+            source, "planner.preset", preset,
+            "must be \"paper\" (the paper's DWA of the variant run) or left out "
+            "(the variant's full preset): the variant itself is chosen when the scenario runs",
+        )  # fmt: skip
+    for variant in ("improved", "traditional"):
+        try:
+            files.scenario_planner_config(scenario.planner, variant, source=source)
+        except files.PlannerConfigError as err:
+            value = MISSING if err.value is files.MISSING else err.value
+            raise ScenarioError(source, f"planner.{err.field}", value, err.problem) from None
 
 
 def _start_value(start: StartSpec) -> dict[str, Any]:

@@ -47,6 +47,8 @@ class PlannerConfigError(ValueError):
 
 
 _MISSING: Any = type("_Missing", (), {"__repr__": lambda self: "<missing>"})()
+MISSING = _MISSING
+"""The ``value`` of a :class:`PlannerConfigError` about a field that has none."""
 
 
 def _show(value: Any, limit: int = 80) -> str:
@@ -57,7 +59,8 @@ def _show(value: Any, limit: int = 80) -> str:
 def load_planner_config(
     config: str | Path | Mapping[str, Any], *, source: str | None = None
 ) -> PlannerConfig:
-    """A validated :class:`PlannerConfig` from a TOML file path or an already parsed dict."""
+    """A validated :class:`PlannerConfig` from a TOML file path or an already parsed dict:
+    its fields laid over the ``preset`` it names (default ``"improved"``)."""
     if isinstance(config, Mapping):
         return _decode(dict(config), source or "<dict>")
     path = Path(config)
@@ -75,6 +78,16 @@ def load_planner_config(
     except tomllib.TOMLDecodeError as err:
         raise PlannerConfigError(source, "<toml>", _MISSING, f"TOML syntax error: {err}") from err
     return _decode(data, source)
+
+
+def scenario_planner_config(
+    table: Mapping[str, Any], variant: str, *, source: str = "<scenario>"
+) -> PlannerConfig:
+    """A scenario's ``[planner]`` table for the ``variant`` run: laid over that variant's
+    preset, or over the paper's DWA of it with ``preset = "paper"``."""
+    data = dict(table)
+    data["preset"] = f"paper-{variant}" if data.get("preset") == "paper" else variant
+    return load_planner_config(data, source=source)
 
 
 def _decode(data: dict[str, Any], source: str) -> PlannerConfig:
