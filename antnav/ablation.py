@@ -12,7 +12,7 @@ farthest node up to 2 m ahead that it sees with room) — the rows are:
   (:meth:`PlannerConfig.variant_additions`).
 
 Every row runs the same worlds: the shipped scenarios (``sim/scenarios/*.toml``)
-plus ``--count`` generated ones (the recipe of :mod:`benchmarks.random_scenarios`:
+plus ``--count`` generated ones (the recipe of :mod:`sim.random_scenarios`:
 grey cells on the A* path, 1–3 moving obstacles crossing it; scenario k on the
 paper maps in turn, seeded by k), each ``--seeds`` times: run k uses the moving
 obstacles' phases drawn with seed k (:func:`sim.scenario.randomized_phases`) and
@@ -22,7 +22,6 @@ ACO seed k, as ``antnav experiment dynamic`` does.
 from __future__ import annotations
 
 import argparse
-import importlib.util
 import json
 import os
 import statistics
@@ -103,23 +102,10 @@ def ablation_rows() -> list[Row]:
 
 
 def generated_scenarios(bases: Sequence[Scenario], count: int) -> list[Scenario]:
-    """Scenario k (k < ``count``) of the random-scenario recipe on ``bases[k % len(bases)]``.
+    """Scenario k (k < ``count``) of :func:`sim.random_scenarios.random_scenario` on
+    ``bases[k % len(bases)]``."""
+    from sim.random_scenarios import random_scenario
 
-    The recipe is ``benchmarks/random_scenarios.py`` of the repository (not part of
-    the installed package): imported, or loaded from the checkout beside ``antnav/``.
-    """
-    try:
-        from benchmarks.random_scenarios import random_scenario
-    except ImportError:  # the console script: the checkout is not on sys.path
-        recipe = Path(__file__).resolve().parents[1] / "benchmarks" / "random_scenarios.py"
-        spec = importlib.util.spec_from_file_location("_random_scenarios", recipe)
-        if spec is None or spec.loader is None or not recipe.is_file():
-            raise CliError(
-                "bad_argument", f"--count needs the random-scenario recipe {recipe}"
-            ) from None
-        module = importlib.util.module_from_spec(spec)
-        spec.loader.exec_module(module)
-        random_scenario = module.random_scenario
     return [random_scenario(bases[k % len(bases)], k) for k in range(count)]
 
 
