@@ -116,7 +116,7 @@ def _validate_planner_table(scenario: Scenario, source: str) -> None:
         try:
             files.scenario_planner_config(scenario.planner, variant, source=source)
         except files.PlannerConfigError as err:
-            value = MISSING if err.value is files.MISSING else err.value
+            value = err.value if err.has_value else MISSING
             raise ScenarioError(source, f"planner.{err.field}", value, err.problem) from None
 
 

@@ -42,13 +42,13 @@ class PlannerConfigError(ValueError):
 
     def __init__(self, source: str, field: str, value: Any, problem: str) -> None:
         self.source, self.field, self.value, self.problem = source, field, value, problem
+        self.has_value = value is not _MISSING
+        """False when the field has no value (``value`` is then a placeholder)."""
         where = field if value is _MISSING else f"{field} = {_show(value)}"
         super().__init__(" ".join(f"{source}: {where}: {problem}".split()))
 
 
 _MISSING: Any = type("_Missing", (), {"__repr__": lambda self: "<missing>"})()
-MISSING = _MISSING
-"""The ``value`` of a :class:`PlannerConfigError` about a field that has none."""
 
 
 def _show(value: Any, limit: int = 80) -> str:
