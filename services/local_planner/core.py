@@ -26,7 +26,8 @@ status is ``ready`` with the start heading, Eq 4.4 for the improved DWA; the nex
 odometry, the simulator's tick of the rebuilt world, is answered); ``running`` (each
 odometry: ``Navigator.step(pose, k · dt, sensed of tick k)``, replans from
 ``navigator.replan_start(pose)`` with the sensed cells blocked and ``seed + replans``; a
-tick 0 restarts the goal in a new world, a tick already answered is ignored); ``done``
+a tick 0 after later ticks restarts the goal in a new world, a tick already answered is
+ignored: the service sends its answer again); ``done``
 (``reached``, ``stuck`` or ``canceled`` reported: a zero command and the final status
 again).  Goals and cancels: :mod:`services.local_planner.goals`.
 """
@@ -270,8 +271,8 @@ class LocalPlannerCore(GoalHandling, PlanRequests, TickReporting):
             self.odometry_rejected += 1
             return OdometryDecision(None, None)
         self.latest_odometry = msg
-        if msg.tick == 0 and self.phase in ("planning", "running", "done"):
-            self.reset(keep_sensed=True)  # a new tick 0: a new world, the goal again
+        if msg.tick == 0 and self._tick_zero_is_a_new_world():
+            self.reset(keep_sensed=True)  # the goal again, in the new world
         if self.phase in ("idle", "planning"):
             return self._start_mission(msg)
         if self._last_tick is not None and msg.tick <= self._last_tick:
@@ -320,6 +321,14 @@ class LocalPlannerCore(GoalHandling, PlanRequests, TickReporting):
                 sorted(self.navigator.sensed_cells),
             )
         return OdometryDecision(self._command, request)
+
+    def _tick_zero_is_a_new_world(self) -> bool:
+        """A tick 0 after later ticks (or after the mission ended) starts a new world; one
+        while planning or right after answering tick 0 is the same world's tick 0 again (a
+        paused simulator repeats it; the simulator's probe precedes its first tick)."""
+        if self.phase == "done":
+            return True
+        return self.phase == "running" and self._last_tick is not None and self._last_tick > 0
 
     def _start_mission(self, msg: Odometry) -> OdometryDecision:
         if self.phase == "idle":

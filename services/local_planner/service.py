@@ -33,8 +33,8 @@ a plan that kept failing, no progress), ``plan_requests``, ``plan_failures``,
 ``plans_other_algorithm`` (answered by another algorithm than asked: the global
 planner's A* fallback on a large map), ``replans_deferred`` (ticks answered
 without asking, during a back-off),
-``odometry_skipped``, ``ticks_answered``, ``goals_received``, ``goals_repeated`` and
-``errors`` (messages the core could not use: logged at most once a second per kind,
+``odometry_skipped``, ``ticks_answered``, ``ticks_answered_again`` (a tick that came
+again, answered again), ``goals_received``, ``goals_repeated`` and ``errors`` (messages the core could not use: logged at most once a second per kind,
 never fatal).
 """
 
@@ -137,6 +137,7 @@ class LocalPlannerService(PlanAsking):
             "replans_deferred": 0,
             "odometry_skipped": 0,
             "ticks_answered": 0,
+            "ticks_answered_again": 0,
             "errors": 0,
         }
         self._last_warning: dict[str, float] = {}
@@ -369,6 +370,10 @@ class LocalPlannerService(PlanAsking):
             log.info("mission %d (%s): first plan from tick %d", self.core.mission,
                      goal.describe() if goal is not None else "?", odom.tick)  # fmt: skip
         request = decision.plan_request
+        repeated = decision == (None, None) and self._answered_tick == odom.tick
+        if repeated and self.core.phase in ("running", "done"):
+            self._publish_again(self._answered)
+            return
         if request is not None and self.core.pending_is_replan and not self._replan_due():
             self.core.defer_replan()
             self.stats["replans_deferred"] += 1
@@ -399,6 +404,17 @@ class LocalPlannerService(PlanAsking):
             self._answered = outputs
             self.cmd_pub.publish(outputs.command)
             self.stats["ticks_answered"] += 1
+        if outputs.local_plan is not None:
+            self.plan_pub.publish(outputs.local_plan)
+        if outputs.status is not None:
+            self.nav_pub.publish(outputs.status)
+
+    def _publish_again(self, outputs: TickOutputs | None) -> None:
+        """A tick already answered came again (a paused simulator repeats its tick 0): the
+        same answer again, so whoever missed it has it; the core is not stepped twice."""
+        assert outputs is not None and outputs.command is not None
+        self.stats["ticks_answered_again"] += 1
+        self.cmd_pub.publish(outputs.command)
         if outputs.local_plan is not None:
             self.plan_pub.publish(outputs.local_plan)
         if outputs.status is not None:

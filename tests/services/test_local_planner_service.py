@@ -233,7 +233,12 @@ def test_core_phases_ids_and_new_missions() -> None:
     assert outputs.command == command and outputs.local_plan is not None
     assert outputs.status is not None and outputs.status.compute_ms is not None
     assert outputs.status.samples and outputs.status.plan_request_id == retry.request_id
-    assert core.on_odometry(_odom(0)).plan_request is not None  # tick 0 again: new mission
+    assert core.on_odometry(_odom(0)) == (None, None)  # the same tick 0 again: answered
+    assert core.mission == 0 and core.phase == "running"
+    assert core.on_odometry(_odom(1)).command is not None
+    assert core.on_odometry(_odom(0)).plan_request is not None  # tick 0 after 1: new world
+    assert core.mission == 1 and core.phase == "planning"
+    assert core.on_odometry(_odom(0)).plan_request is not None  # asked again, same mission
     assert core.mission == 1 and core.phase == "planning"
 
 

@@ -41,6 +41,7 @@ from common.messages import (
     NavigationStatus,
     Odometry,
     PlanResultMsg,
+    ServiceStatus,
     Time,
     map_to_msg,
 )
@@ -233,6 +234,10 @@ def test_two_goals_in_a_row_are_reached_and_each_has_its_outcome(
     by_goal = {o.goal_id: o for o in seen}
     assert by_goal["one"].reached and by_goal["two"].reached
     assert by_goal["two"].steps > 0 and by_goal["two"].collisions == 0
+    # each goal was one mission: the paused world's repeated tick 0 did not restart it
+    with collect(hub.session, hub.bus.topics.status("local_planner"), ServiceStatus) as status:
+        counters = status.wait_for(lambda m: len(m) >= 1, WAIT_S)[-1].counters
+    assert counters["missions"] == 2, counters
 
 
 def test_a_preempting_goal_is_followed_and_a_goal_in_a_wall_exits_3_with_no_path(
