@@ -32,10 +32,10 @@ bus counters plus ``missions``, ``missions_stuck`` (ended ``stuck`` here: no pat
 a plan that kept failing, no progress), ``plan_requests``, ``plan_failures``,
 ``plans_other_algorithm`` (answered by another algorithm than asked: the global
 planner's A* fallback on a large map), ``replans_deferred`` (ticks answered
-without asking, during a back-off),
-``odometry_skipped``, ``ticks_answered``, ``ticks_answered_again`` (a tick that came
-again, answered again), ``goals_received``, ``goals_repeated`` and ``errors`` (messages the core could not use: logged at most once a second per kind,
-never fatal).
+without asking, during a back-off), ``odometry_skipped``, ``ticks_answered``,
+``ticks_answered_again`` (a tick that came again, answered again),
+``goals_received``, ``goals_repeated`` and ``errors`` (messages the core could not
+use: logged at most once a second per kind, never fatal).
 """
 
 from __future__ import annotations
