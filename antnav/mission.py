@@ -161,7 +161,7 @@ def run_in_process(
             raise ValueError(f"a {config.variant} configuration for the {variant} DWA")
         settings = replace(settings, planner_config=config)
     grid = scenario_grid(scenario)
-    goal_x, goal_y = grid.cell_center_xy(tuple(scenario.goal.cell))  # type: ignore[arg-type]
+    goal_x, goal_y = grid.cell_center_xy(tuple(scenario.goal_spec().cell))  # type: ignore[arg-type]
     goal = NavigationGoal(stamp=Time(sec=0, nsec=0), goal_id=scenario.name[:100] or "goal",
                           x=goal_x, y=goal_y)  # fmt: skip
     map_msg = map_to_msg(grid, revision=0)

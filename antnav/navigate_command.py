@@ -212,8 +212,8 @@ def navigation_json(scenario: Scenario, outcome: Any) -> dict[str, object]:
         if key == "seed":
             payload["cell_size_m"] = grid.cell_size_m
             payload["start_xy_m"] = outcome.trajectory[0][1:3] if outcome.trajectory else None
-            payload["goal"] = list(scenario.goal.cell)
-            payload["goal_xy_m"] = list(grid.cell_center_xy(scenario.goal.cell))
+            payload["goal"] = list(scenario.goal_spec().cell)
+            payload["goal_xy_m"] = list(grid.cell_center_xy(scenario.goal_spec().cell))
         if key in in_metres:
             metres_key, cells = in_metres[key]
             payload[metres_key] = [list(xy) for xy in grid.cells_to_xy(cells)]
@@ -294,7 +294,7 @@ def print_summary(scenario: Scenario, outcome: Any) -> None:
     from sim.scenario import scenario_grid
 
     grid = scenario_grid(scenario)
-    goal = scenario.goal.cell
+    goal = scenario.goal_spec().cell
     start_xy = outcome.trajectory[0][1:3] if outcome.trajectory else None
     start_cell = grid.xy_to_cell(*start_xy) if start_xy else None
     global_cells = path_length(outcome.global_path) if outcome.global_path else None

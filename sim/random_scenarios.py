@@ -46,9 +46,9 @@ def random_scenario(base: Scenario, k: int) -> Scenario:
     """Scenario ``k`` on ``base``'s map (see the module docstring)."""
     rng = np.random.default_rng(1000 + k)
     blocked = scenario_grid(base).blocked.copy()
-    start_row, start_col = base.start.cell or (0, 0)
+    start_row, start_col = base.start_spec().cell or (0, 0)
     start = (int(start_row), int(start_col))
-    goal = (int(base.goal.cell[0]), int(base.goal.cell[1]))
+    goal = (int(base.goal_spec().cell[0]), int(base.goal_spec().cell[1]))
     from services.global_planner.astar import astar  # the planners' A*: paths agree
 
     path = astar(OccupancyGrid(blocked), start, goal)

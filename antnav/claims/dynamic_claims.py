@@ -60,7 +60,7 @@ def dynamic_claims(res: ScenarioRuns) -> list[Claim]:
     turning = both(lambda r: heading_change_rad(r.trajectory))
     start_turn = both(lambda r: heading_change_rad(r.trajectory, INITIAL_TURN_S))
     off_path = both(deviation)
-    start_theta = res.scenario.start.theta_rad
+    start_theta = res.scenario.start_spec().theta_rad
 
     def compute_why(verdict: Verdict, change: float | None) -> str:
         dearer = per_step[1].mean > per_step[0].mean

@@ -116,7 +116,7 @@ class LocalPlannerSettings:
         if scenario.planner:  # validated when the scenario was loaded
             planner_config = scenario_planner_config(scenario.planner, variant)
         return cls(
-            goal=tuple(scenario.goal.cell) if standing_goal else None,  # type: ignore[arg-type]
+            goal=tuple(scenario.goal_spec().cell) if standing_goal else None,  # type: ignore[arg-type]
             limits=scenario.robot,
             variant=variant,
             algorithm=algorithm,

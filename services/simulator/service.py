@@ -145,7 +145,7 @@ class SimulatorService:
 
         scenario = self.scenario
         assert isinstance(scenario, Scenario)
-        x_m, y_m = scenario_grid(scenario).cell_center_xy(scenario.goal.cell)
+        x_m, y_m = scenario_grid(scenario).cell_center_xy(scenario.goal_spec().cell)
         return NavigationGoal(
             stamp=Time.now(),
             goal_id=f"{scenario.name[:100]}#{number}-{self._goal_ids}",

@@ -19,6 +19,8 @@ PositiveFloat = Annotated[float, msgspec.Meta(gt=0)]
 NonNegativeFloat = Annotated[float, msgspec.Meta(ge=0)]
 CellPair = tuple[int, int]
 PointXY = tuple[float, float]
+SINGLE_ROBOT_NAME = "robot"
+"""The robot of a ``[start]``/``[goal]`` scenario (``common.topics.DEFAULT_ROBOT``)."""
 
 
 class MapSpec(msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_only=True):
@@ -50,6 +52,20 @@ class GoalSpec(msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_only=
     cell: CellPair
 
 
+class RobotSpec(msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_only=True):
+    """``[[robots]]``: one robot of a fleet, its keys under ``{ns}/{name}/``.
+
+    ``goal`` may be left out (goals then come at runtime, ``antnav goal --robot NAME``);
+    ``radius_m`` replaces ``[robot].radius_m`` for this robot (the other limits are the
+    fleet's ``[robot]`` table).
+    """
+
+    name: str
+    start: StartSpec
+    goal: GoalSpec | None = None
+    radius_m: NonNegativeFloat | None = None
+
+
 class AddedCellsSpec(msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_only=True):
     """``[[added_cells]]``: grey cells that become blocked at ``time_s``."""
 
@@ -79,8 +95,10 @@ class Scenario(msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_only=
 
     name: str
     map: MapSpec
-    start: StartSpec
-    goal: GoalSpec
+    start: StartSpec | None = None
+    goal: GoalSpec | None = None
+    robots: list[RobotSpec] = []
+    """A fleet: ``[[robots]]`` tables instead of ``[start]`` and ``[goal]``."""
     time_limit_s: PositiveFloat
     robot: RobotLimits = msgspec.field(default_factory=RobotLimits)
     detection_radius_m: PositiveFloat = DEFAULT_DETECTION_RADIUS_M
@@ -92,6 +110,48 @@ class Scenario(msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_only=
     """``[planner]``: the local planner's tuning for this scenario, the tables of
     ``antnav config --defaults`` (any subset), laid over the preset of the DWA variant
     run unless the table names its own ``preset``; ``--planner-config`` replaces it."""
+
+    @property
+    def is_fleet(self) -> bool:
+        """Whether the file gives ``[[robots]]`` (a fleet, even of one) rather than
+        ``[start]``/``[goal]``."""
+        return bool(self.robots)
+
+    def fleet(self) -> list[RobotSpec]:
+        """Every robot: the ``[[robots]]``, or the one robot of ``[start]``/``[goal]``,
+        named ``robot`` (the default key segment)."""
+        if self.robots:
+            return list(self.robots)
+        assert self.start is not None
+        return [RobotSpec(name=SINGLE_ROBOT_NAME, start=self.start, goal=self.goal)]
+
+    def for_robot(self, name: str) -> Scenario:
+        """The single-robot scenario of fleet robot ``name``: its start, goal (None if
+        it has none) and radius, the rest shared; KeyError for an unknown name."""
+        if not self.robots and name == SINGLE_ROBOT_NAME:
+            return self
+        for spec in self.robots:
+            if spec.name == name:
+                robot = self.robot
+                if spec.radius_m is not None:
+                    robot = msgspec.structs.replace(robot, radius_m=spec.radius_m)
+                return msgspec.structs.replace(
+                    self, start=spec.start, goal=spec.goal, robots=[], robot=robot
+                )
+        names = ", ".join(spec.name for spec in self.fleet())
+        raise KeyError(f"no robot {name!r} in scenario {self.name!r} (robots: {names})")
+
+    def start_spec(self) -> StartSpec:
+        """``[start]`` of a single-robot scenario (:meth:`for_robot` makes one of a fleet)."""
+        if self.start is None:
+            raise ValueError(f"scenario {self.name!r} is a fleet: pick a robot (for_robot)")
+        return self.start
+
+    def goal_spec(self) -> GoalSpec:
+        """``[goal]`` of a single-robot scenario; ValueError if it has none."""
+        if self.goal is None:
+            raise ValueError(f"scenario {self.name!r} gives this robot no goal")
+        return self.goal
 
     def with_overrides(self, **changes: Any) -> Scenario:
         """A copy with top-level fields replaced (``msgspec.structs.replace``); not re-validated."""

@@ -3,17 +3,13 @@ routes, robot limits, timing and the bounds messages carry (:mod:`sim.scenario.l
 
 from __future__ import annotations
 
-from typing import Any
-
-import msgspec
-
-from common.grid import Cell, OccupancyGrid
-from common.messages import MAX_ANGLE_RAD, MAX_COORDINATE_M, MAX_SPEED_MPS, MIN_CELL_SIZE_M
+from common.grid import OccupancyGrid
+from common.messages import MAX_COORDINATE_M, MAX_SPEED_MPS, MIN_CELL_SIZE_M
 from common.robot import MIN_RADIUS_M, RobotLimits
-from sim.collision import footprint_hits_grid
 from sim.scenario.errors import MISSING, ScenarioError
-from sim.scenario.file_format import Scenario, StartSpec
+from sim.scenario.file_format import Scenario
 from sim.scenario.limits import MAX_CONTROL_PERIOD_S, MAX_ROBOT_LIMIT, MAX_TICKS
+from sim.scenario.robot_starts import require_on_map, require_within, validate_robots
 from sim.scenario.static_map import scenario_grid
 
 
@@ -26,9 +22,6 @@ def validate_scenario(
     _validate_planner_table(scenario, source)
     grid = grid if grid is not None else scenario_grid(scenario, source=source)
     _validate_extent(grid, scenario, source)
-    radius_m = scenario.robot.radius_m
-    start = scenario.start
-    _require_within(start.theta_rad, MAX_ANGLE_RAD, "start.theta_rad", source)
     if scenario.detection_radius_m > MAX_COORDINATE_M:
         raise ScenarioError(
             source,
@@ -36,34 +29,11 @@ def validate_scenario(
             scenario.detection_radius_m,
             f"must be <= {MAX_COORDINATE_M:g} m",
         )
-    start_as_given: object
-    if start.cell is not None:
-        if start.x is not None or start.y is not None:
-            raise ScenarioError(
-                source, "start", _start_value(start), "give `cell` or `x`/`y`, not both"
-            )
-        _require_free_cell(grid, start.cell, "start.cell", source)
-        x_m, y_m = grid.cell_center_xy(start.cell)
-        start_field, start_as_given = "start.cell", start.cell
-    elif start.x is not None and start.y is not None:
-        x_m, y_m = start.x, start.y
-        start_field, start_as_given = "start", (start.x, start.y)
-    else:
-        raise ScenarioError(
-            source, "start", _start_value(start), "needs `cell` or both `x` and `y`"
-        )
-    if footprint_hits_grid(grid, x_m, y_m, radius_m):
-        raise ScenarioError(
-            source,
-            start_field,
-            start_as_given,
-            f"robot footprint (radius {radius_m} m) touches a blocked cell or the map edge",
-        )
-    _require_free_cell(grid, scenario.goal.cell, "goal.cell", source)
+    validate_robots(scenario, grid, source)
     for i, added in enumerate(scenario.added_cells):
         for j, cell in enumerate(added.cells):
             field = f"added_cells[{i}].cells[{j}]"
-            _require_on_map(grid, cell, field, source)
+            require_on_map(grid, cell, field, source)
             if grid.blocked[cell]:
                 raise ScenarioError(source, field, cell, "is already blocked on the static map")
     for i, obstacle in enumerate(scenario.moving_obstacles):
@@ -73,9 +43,9 @@ def validate_scenario(
             raise ScenarioError(
                 source, prefix, given, "give exactly one of `route` or `route_cells`"
             )
-        _require_within(obstacle.speed_mps, MAX_SPEED_MPS, f"{prefix}.speed_mps", source)
-        _require_within(obstacle.size_m, MAX_COORDINATE_M, f"{prefix}.size_m", source)
-        _require_within(
+        require_within(obstacle.speed_mps, MAX_SPEED_MPS, f"{prefix}.speed_mps", source)
+        require_within(obstacle.size_m, MAX_COORDINATE_M, f"{prefix}.size_m", source)
+        require_within(
             obstacle.phase_s, MAX_TICKS * MAX_CONTROL_PERIOD_S, f"{prefix}.phase_s", source
         )
         name = "route" if obstacle.route is not None else "route_cells"
@@ -83,14 +53,14 @@ def validate_scenario(
         assert waypoints is not None
         for j, point in enumerate(obstacle.route or []):
             for axis, value in zip("xy", point, strict=True):
-                _require_within(value, MAX_COORDINATE_M, f"{prefix}.route[{j}].{axis}", source)
+                require_within(value, MAX_COORDINATE_M, f"{prefix}.route[{j}].{axis}", source)
         if len(waypoints) < 2:
             raise ScenarioError(
                 source, f"{prefix}.{name}", waypoints, "a route needs at least 2 waypoints"
             )
         if obstacle.route_cells is not None:
             for j, cell in enumerate(obstacle.route_cells):
-                _require_on_map(grid, cell, f"{prefix}.route_cells[{j}]", source)
+                require_on_map(grid, cell, f"{prefix}.route_cells[{j}]", source)
 
 
 def _validate_planner_table(scenario: Scenario, source: str) -> None:
@@ -118,10 +88,6 @@ def _validate_planner_table(scenario: Scenario, source: str) -> None:
         except files.PlannerConfigError as err:
             value = err.value if err.has_value else MISSING
             raise ScenarioError(source, f"planner.{err.field}", value, err.problem) from None
-
-
-def _start_value(start: StartSpec) -> dict[str, Any]:
-    return {k: v for k, v in msgspec.structs.asdict(start).items() if v is not None}
 
 
 def _validate_robot(robot: RobotLimits, source: str) -> None:
@@ -195,21 +161,3 @@ def _validate_extent(grid: OccupancyGrid, scenario: Scenario, source: str) -> No
             scenario.map.cell_size_m if scenario.map.cell_size_m is not None else grid.cell_size_m,
             f"a {grid.rows}×{grid.cols} map of these cells reaches beyond ±{MAX_COORDINATE_M:g} m",
         )
-
-
-def _require_within(value: float, limit: float, field: str, source: str) -> None:
-    if abs(value) > limit:
-        raise ScenarioError(source, field, value, f"must be within ±{limit:g}")
-
-
-def _require_on_map(grid: OccupancyGrid, cell: Cell, field: str, source: str) -> None:
-    if not grid.contains(cell):
-        raise ScenarioError(
-            source, field, cell, f"off the map (rows 0..{grid.rows - 1}, cols 0..{grid.cols - 1})"
-        )
-
-
-def _require_free_cell(grid: OccupancyGrid, cell: Cell, field: str, source: str) -> None:
-    _require_on_map(grid, cell, field, source)
-    if grid.blocked[cell]:
-        raise ScenarioError(source, field, cell, "is a blocked cell")

@@ -17,7 +17,7 @@ from sim.world import TimedCells, World
 
 def start_pose(scenario: Scenario, grid: OccupancyGrid, theta_rad: float | None = None) -> Pose:
     """The robot's initial pose (at rest); ``theta_rad`` overrides the file's heading."""
-    start = scenario.start
+    start = scenario.start_spec()
     if start.cell is not None:
         x_m, y_m = grid.cell_center_xy(start.cell)
     else:
@@ -28,8 +28,9 @@ def start_pose(scenario: Scenario, grid: OccupancyGrid, theta_rad: float | None 
 
 def start_cell(scenario: Scenario, grid: OccupancyGrid) -> Cell:
     """The cell the robot starts in (what a global planner starts from)."""
-    if scenario.start.cell is not None:
-        return scenario.start.cell
+    start = scenario.start_spec()
+    if start.cell is not None:
+        return start.cell
     pose = start_pose(scenario, grid)
     return grid.xy_to_cell(pose.x, pose.y)
 
