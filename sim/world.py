@@ -26,6 +26,7 @@ from __future__ import annotations
 import math
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
+from typing import Protocol
 
 from common.grid import Cell, OccupancyGrid
 from common.obstacles import MovingObstacleEstimate, SensedObstacles
@@ -72,6 +73,23 @@ class CollisionEvent:
     x_m: float
     y_m: float
     contact: Contact
+
+
+class OtherRobots(Protocol):
+    """The other robots of a fleet as one robot's world sees them (:mod:`sim.fleet`)."""
+
+    @property
+    def max_speed_mps(self) -> float:
+        """The fastest of them this period (for the swept check's sampling)."""
+        ...
+
+    def footprints_at(self, time_s: float) -> list[ObstacleFootprint]:
+        """Their discs at ``time_s`` within the current period."""
+        ...
+
+    def estimates(self) -> list[MovingObstacleEstimate]:
+        """Their centres, velocities and discs now, as a perfect sensor sees them."""
+        ...
 
 
 @dataclass(frozen=True)
@@ -124,6 +142,8 @@ class World:
         self.path_length_m = 0.0
         self.collision: CollisionEvent | None = None
         self.last_command: Command | None = None
+        self.others: OtherRobots | None = None
+        """A fleet's other robots (None: this robot is alone); set by :class:`sim.fleet.Fleet`."""
         self._steps = 0
         self._time_s = start_time_s
         self._appeared: list[Cell] = []
@@ -166,8 +186,11 @@ class World:
         return list(self._appeared)
 
     def obstacle_footprints_at(self, time_s: float) -> list[ObstacleFootprint]:
-        """Every moving obstacle's shape at ``time_s``."""
-        return [o.footprint_at(time_s) for o in self.moving_obstacles]
+        """Every moving obstacle's shape at ``time_s`` (and the fleet's other robots')."""
+        footprints = [o.footprint_at(time_s) for o in self.moving_obstacles]
+        if self.others is not None:
+            footprints += self.others.footprints_at(time_s)
+        return footprints
 
     def obstacle_states(self) -> list[MovingObstacleEstimate]:
         """Ground truth: every moving obstacle now, wherever it is."""
@@ -194,8 +217,16 @@ class World:
         ignored and the robot brakes; a NaN/inf command is a stop request.
         After a collision nothing changes.
         """
+        self.receive(cmd_v_mps, cmd_w_rps, cmd_time_s)
+        return self._advance()
+
+    def receive(self, cmd_v_mps: float, cmd_w_rps: float, cmd_time_s: float | None = None) -> None:
+        """Take a command without advancing (a fleet takes every robot's, then steps all)."""
         stamp_s = self._time_s if cmd_time_s is None else cmd_time_s
         self.last_command = Command(cmd_v_mps, cmd_w_rps, stamp_s)
+
+    def advance(self) -> Pose:
+        """Advance one period with the command in force (:meth:`receive`)."""
         return self._advance()
 
     def step_without_command(self) -> Pose:
@@ -209,19 +240,30 @@ class World:
         age_s = self._time_s - self.last_command.stamp_s
         return age_s > self.command_timeout_s + _TIME_EPS_S
 
-    def _advance(self) -> Pose:
+    def motion(self) -> tuple[float, float]:
+        """The ``(v, w)`` the base drives this period: the command in force (a stop once it
+        is stale), limited (Eq 4.2); ``(0, 0)`` after a collision."""
         if self.collided:
-            return self.pose
+            return 0.0, 0.0
         if self.command_is_stale():
             target_v, target_w = 0.0, 0.0
         else:
             assert self.last_command is not None
             target_v, target_w = self.last_command.v_mps, self.last_command.w_rps
+        pose = self.pose
+        return apply_limits(self.limits, pose.v, pose.w, target_v, target_w, self.control_period_s)
+
+    def _advance(self) -> Pose:
+        if self.collided:
+            return self.pose
         dt_s = self.control_period_s
         pose = self.pose
-        v_mps, w_rps = apply_limits(self.limits, pose.v, pose.w, target_v, target_w, dt_s)
+        v_mps, w_rps = self.motion()
         t0_s = self._time_s
-        times_s = sweep_times_s(v_mps, dt_s, self.radius_m, self._max_obstacle_speed_mps)
+        others_speed_mps = self.others.max_speed_mps if self.others is not None else 0.0
+        times_s = sweep_times_s(
+            v_mps, dt_s, self.radius_m, self._max_obstacle_speed_mps + others_speed_mps
+        )
         xs, ys, thetas = arc_poses(pose.x, pose.y, pose.theta, v_mps, w_rps, times_s)
         for elapsed_s, x, y, theta in zip(times_s, xs, ys, thetas, strict=True):
             x_m, y_m, t_s = float(x), float(y), t0_s + float(elapsed_s)
@@ -292,4 +334,10 @@ class World:
             for o in self.moving_obstacles
             if distance_to_obstacle_m(o.footprint_at(self._time_s), x_m, y_m) <= radius_m
         ]
+        if self.others is not None:  # other robots: moving discs with their velocity
+            moving += [
+                other
+                for other in self.others.estimates()
+                if math.hypot(other.x - x_m, other.y - y_m) - other.size_m <= radius_m
+            ]
         return SensedObstacles(time_s=self._time_s, cells=cells, moving=moving)

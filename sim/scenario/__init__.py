@@ -79,6 +79,7 @@ from sim.scenario.file_format import (
     NonNegativeFloat,
     PointXY,
     PositiveFloat,
+    RobotSpec,
     Scenario,
     StartSpec,
 )
@@ -87,6 +88,7 @@ from sim.scenario.shipped_files import SCENARIO_DIR, shipped_scenarios
 from sim.scenario.static_map import scenario_grid
 from sim.scenario.validation import validate_scenario
 from sim.scenario.world_building import (
+    build_fleet,
     build_world,
     moving_obstacles,
     randomized_phases,
@@ -108,9 +110,11 @@ __all__ = [
     "NonNegativeFloat",
     "PointXY",
     "PositiveFloat",
+    "RobotSpec",
     "Scenario",
     "ScenarioError",
     "StartSpec",
+    "build_fleet",
     "build_world",
     "load_scenario",
     "moving_obstacles",

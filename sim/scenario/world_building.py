@@ -3,11 +3,13 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 
 import numpy as np
 
 from common.grid import Cell, OccupancyGrid
 from common.robot import Pose
+from sim.fleet import Fleet
 from sim.routes import MovingObstacle
 from sim.scenario.file_format import Scenario
 from sim.scenario.static_map import scenario_grid
@@ -88,4 +90,20 @@ def build_world(scenario: Scenario, *, theta_rad: float | None = None) -> World:
         moving_obstacles=moving_obstacles(scenario, grid),
         detection_radius_m=scenario.detection_radius_m,
         control_period_s=scenario.control_period_s,
+    )
+
+
+def build_fleet(
+    scenario: Scenario, *, headings_rad: Mapping[str, float | None] | None = None
+) -> Fleet:
+    """Every robot of ``scenario`` (a fleet, or the one robot of a single-robot file) in
+    one :class:`~sim.fleet.Fleet`; ``headings_rad`` overrides start headings by name."""
+    headings_rad = headings_rad or {}
+    return Fleet(
+        {
+            spec.name: build_world(
+                scenario.for_robot(spec.name), theta_rad=headings_rad.get(spec.name)
+            )
+            for spec in scenario.fleet()
+        }
     )
