@@ -49,8 +49,10 @@ A mission drives to one goal (:mod:`services.simulator.service`; the clocks in
 
 ``ServiceStatus`` on ``{ns}/status/simulator`` twice a second carries the bus
 counters plus ``tick``, ``missed_ticks``, ``missions``, ``resent_ticks``,
-``ticks_without_planner`` (lockstep: stepped while the local planner was gone)
-and ``late_restarts`` (realtime: schedules started again after a stall).
+``goals_resent`` (the active goal sent again because the local planner answered
+``idle``: it lost the goal, e.g. while it reconnected), ``ticks_without_planner``
+(lockstep: stepped while the local planner was gone) and ``late_restarts``
+(realtime: schedules started again after a stall).
 
 A restarted simulator starts the scenario again from its start (nothing of the
 world survives a crash); the local planner, which forgot the old mission when

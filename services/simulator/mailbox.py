@@ -32,6 +32,9 @@ class Mailbox:
         self.planner_alive = False
         self.planner_arrivals = 0
         """How many times the local planner's token appeared."""
+        self.idle_count = 0
+        """How many ``idle`` statuses (no goal) came while a mission was running: the local
+        planner lost the goal (it restarted, or the goal was lost while it reconnected)."""
         self.unrecorded: list[NavigationStatus] = []
         self.acknowledged: set[int] = set()
         """Ticks some status (idle, about any goal) answered since the mission began: the
@@ -102,6 +105,8 @@ class Mailbox:
             if len(self.acknowledged) < 4096:
                 self.acknowledged.add(msg.tick)
             if not self._ours(msg):  # idle, or about another goal
+                if msg.status == "idle" and self.active_goal is not None:
+                    self.idle_count += 1
                 self.changed.notify_all()
                 return
             if msg.status == "ready":

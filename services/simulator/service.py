@@ -70,6 +70,7 @@ class SimulatorService:
         self.stats = {
             "missions": 0,
             "resent_ticks": 0,
+            "goals_resent": 0,
             "ticks_without_planner": 0,
             "late_restarts": 0,
         }
@@ -341,11 +342,12 @@ class SimulatorService:
         core.end(f"preempted by goal {pending.goal_id}", "preempted")
         return True
 
-    def announce_again(self) -> None:
-        """Send the active goal again: a local planner that restarted does not know it."""
+    def announce_again(self, why: str) -> None:
+        """Send the active goal again: a local planner that restarted, or that lost the
+        goal while it reconnected, does not know it."""
         goal = self.mailbox.active_goal
         if goal is not None:
-            log.info("goal %s sent again to the restarted local planner", goal.goal_id)
+            log.info("goal %s sent again: %s", goal.goal_id, why)
             self.goal_pub.publish(goal)
 
     def close(self) -> None:

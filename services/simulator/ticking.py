@@ -25,7 +25,11 @@ log = logging.getLogger("antnav.simulator")
 
 def run_lockstep(service: SimulatorService, core: SimulatorCore) -> None:
     mailbox = service.mailbox
-    seen = {"ready": mailbox.ready_count, "arrivals": mailbox.planner_arrivals}
+    seen = {
+        "ready": mailbox.ready_count,
+        "arrivals": mailbox.planner_arrivals,
+        "idle": mailbox.idle_count,
+    }
 
     def planner_restarted() -> bool:
         return mailbox.ready_count > seen["ready"] or mailbox.planner_arrivals > seen["arrivals"]
@@ -57,6 +61,7 @@ def run_lockstep(service: SimulatorService, core: SimulatorCore) -> None:
             return (
                 answered(k) or k in mailbox.commands or planner_restarted()
                 or gone_while_moving() or mailbox.pending_goal is not None
+                or mailbox.idle_count > seen["idle"]
             )  # fmt: skip
 
         while True:
@@ -71,7 +76,12 @@ def run_lockstep(service: SimulatorService, core: SimulatorCore) -> None:
                 log.info("local planner back: tick %d sent again", tick)
                 service.publish_tick(msgs)
                 if arrived:
-                    service.announce_again()
+                    service.announce_again("the local planner restarted")
+                continue
+            if mailbox.idle_count > seen["idle"]:  # it has no goal: tell it again
+                seen["idle"] = mailbox.idle_count
+                service.stats["goals_resent"] += 1
+                service.announce_again("the local planner reports no goal")
                 continue
             if mailbox.pending_goal is not None:
                 break
@@ -110,12 +120,17 @@ def run_realtime(service: SimulatorService, core: SimulatorCore) -> None:
     period_s = core.control_period_s / service.speed
     next_tick_at = time.perf_counter()
     arrivals = service.mailbox.planner_arrivals
+    idle = service.mailbox.idle_count
     while not service.shutdown.is_set():
         if service.preempted(core):
             return
         if service.mailbox.planner_arrivals != arrivals:
             arrivals = service.mailbox.planner_arrivals
-            service.announce_again()
+            service.announce_again("the local planner restarted")
+        elif service.mailbox.idle_count != idle:
+            idle = service.mailbox.idle_count
+            service.stats["goals_resent"] += 1
+            service.announce_again("the local planner reports no goal")
         msgs = core.tick_messages()
         if msgs is None:
             return
