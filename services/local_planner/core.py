@@ -314,11 +314,12 @@ class LocalPlannerCore(GoalHandling, PlanRequests, TickReporting):
             self._replan_wanted = True
         request = None
         if self._replan_wanted:
+            start = self.navigator.replan_start(pose)
             request = self._request(
                 "replan",
-                self.navigator.replan_start(pose),
+                start,
                 self.settings.seed + self.navigator.replans,
-                sorted(self.navigator.sensed_cells),
+                self.navigator.replan_blocked_cells(start),
             )
         return OdometryDecision(self._command, request)
 

@@ -59,6 +59,7 @@ from services.local_planner.behaviours.goal_pose import GoalTurn, approach_speed
 from services.local_planner.behaviours.lookahead import visible_target
 from services.local_planner.behaviours.progress import ProgressMonitor
 from services.local_planner.behaviours.recovery import Recovery
+from services.local_planner.behaviours.resting_obstacles import replan_blocked, resting_cells
 from services.local_planner.behaviours.rotate_in_place import RotateInPlace
 from services.local_planner.behaviours.speed_caps import (
     SpeedCaps,
@@ -116,6 +117,9 @@ class Navigator:
     planner: DWAPlanner = field(init=False)
     known_grid: OccupancyGrid = field(init=False)
     sensed_cells: set[Cell] = field(default_factory=set)
+    resting_cells: set[Cell] = field(default_factory=set)
+    """Cells under moving obstacles at rest in the latest reading (behaviour
+    ``resting_obstacles``): blocked in a replan only."""
     global_path: list[Cell] = field(default_factory=list)
     followed_nodes: list[Cell] = field(default_factory=list)
     replans: int = 0
@@ -181,7 +185,10 @@ class Navigator:
         """Adopt a new global cell path (start..goal) from the global planner."""
         nav = self.config.navigator
         self.global_path = list(path)
-        nodes = prune_path(self.known_grid.blocked, path) if self.improved else list(path)
+        # the sub-goals keep to the detour a replan made around obstacles at rest
+        resting = self.resting_cells - {tuple(path[0]), tuple(self.goal)} if path else set()
+        prune_grid = self.known_grid.with_blocked(sorted(resting)) if resting else self.known_grid
+        nodes = prune_path(prune_grid.blocked, path) if self.improved else list(path)
         grid = self.static_grid
         acceptance_m = nav.tracking.acceptance_radius_cells * grid.cell_size_m
         if self.improved and self.limits.radius_m > 0.0 and nav.footprint_fitting.enabled:
@@ -284,6 +291,11 @@ class Navigator:
             if at_goal is not None:
                 return at_goal
         path_blocked = self.observe(sensed)
+        resting = self.config.navigator.resting_obstacles
+        if resting.enabled:
+            self.resting_cells = resting_cells(
+                self.static_grid, sensed.moving, resting.max_speed_mps
+            )
         if self._tracker is None or self._awaiting_plan:
             return self._brake(pose, "replanning", None)
         if path_blocked:
@@ -368,6 +380,11 @@ class Navigator:
         step_w = self.limits.yaw_accel_rps2 * dt
         w = math.copysign(max(0.0, abs(pose.w) - step_w), pose.w)
         return NavCommand(v, w, status, replan_reason=reason)
+
+    def replan_blocked_cells(self, start: Cell) -> list[Cell]:
+        """What a replan from ``start`` blocks beyond the map: the sensed cells and the
+        cells under obstacles at rest, never ``start`` or the goal's cell."""
+        return replan_blocked(self.sensed_cells, self.resting_cells, (start, self.goal))
 
     def replan_start(self, pose: Pose) -> Cell:
         """The cell to plan from: the robot's cell, or the nearest free known cell."""

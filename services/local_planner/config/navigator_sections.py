@@ -198,6 +198,23 @@ class SubgoalRoomConfig(Section, frozen=True):
     ] = True
 
 
+class RestingObstaclesConfig(Section, frozen=True):
+    """Addition: a replan routes around moving obstacles that stand still (a parked robot)."""
+
+    enabled: Annotated[
+        bool,
+        doc(
+            """Addition: the global planner sees only cells, so a replan after no progress
+            sends the robot through a moving obstacle at rest (another robot parked at its
+            goal) again and again. With this on, a replan also blocks, for that plan only,
+            the cells that obstacles slower than max_speed_mps cover now."""
+        ),
+    ] = True
+    max_speed_mps: Annotated[
+        float, NonNegative, doc("An obstacle at most this fast counts as at rest.")
+    ] = 0.05
+
+
 class NavigatorConfig(Section, frozen=True):
     """The decision loop around the DWA and its behaviours."""
 
@@ -226,3 +243,4 @@ class NavigatorConfig(Section, frozen=True):
     recovery: RecoveryConfig = RecoveryConfig()
     footprint_fitting: FootprintFittingConfig = FootprintFittingConfig()
     subgoal_room: SubgoalRoomConfig = SubgoalRoomConfig()
+    resting_obstacles: RestingObstaclesConfig = RestingObstaclesConfig()

@@ -61,6 +61,7 @@ _ADDITIONS: dict[str, tuple[str, ...]] = {
     "footprint_fitting": ("navigator", "footprint_fitting", "enabled"),
     "room_path": ("navigator", "footprint_fitting", "room_path"),
     "subgoal_room": ("navigator", "subgoal_room", "enabled"),
+    "resting_obstacles": ("navigator", "resting_obstacles", "enabled"),
 }
 """Every behaviour beyond the paper → the field that switches it (False or 0 is off)."""
 
