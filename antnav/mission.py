@@ -14,23 +14,20 @@ replays to the same commands (:mod:`antnav.replay_check`).
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
-from typing import TypeVar, overload
 
 import msgspec
 
+from antnav.robot_loop import RobotLoop, through
 from common.grid import GridError, OccupancyGrid
 from common.messages import (
     GlobalPath,
     MissionOutcome,
     NavigationGoal,
-    Odometry,
     PlanError,
     PlanRequest,
     PlanResultMsg,
     Time,
     VelocityCommand,
-    decode,
-    encode,
     map_to_msg,
     plan_result_to_msg,
 )
@@ -39,7 +36,6 @@ from services.local_planner.config import PlannerConfig
 from services.local_planner.core import (
     LocalPlannerCore,
     LocalPlannerSettings,
-    TickOutputs,
     Variant,
 )
 from services.local_planner.navigator import Navigator
@@ -100,19 +96,6 @@ class InProcessGlobalPlanner:
 
 # --- the whole loop in one process ------------------------------------------------------
 
-S = TypeVar("S", bound=msgspec.Struct)
-
-
-@overload
-def _through(msg: S, wire: bool) -> S: ...
-@overload
-def _through(msg: None, wire: bool) -> None: ...
-def _through(msg: S | None, wire: bool) -> S | None:
-    """``msg`` as a receiver decodes it (``msg`` itself without ``wire``)."""
-    if msg is None or not wire:
-        return msg
-    return decode(encode(msg), type(msg))
-
 
 @dataclass
 class InProcessRun:
@@ -148,7 +131,7 @@ def run_in_process(
     ``config`` is the local planner's configuration (None: the preset of
     ``variant``); its ``variant`` must be ``variant``.
     """
-    from services.simulator.core import FINAL_STATUSES, SimulatorCore, TickMessages
+    from services.simulator.core import FINAL_STATUSES, SimulatorCore
     from sim.scenario import Scenario, scenario_grid
 
     assert isinstance(scenario, Scenario)
@@ -169,67 +152,14 @@ def run_in_process(
     sim = SimulatorCore(scenario, planner=variant, seed=settings.seed)
     core = LocalPlannerCore(settings)
     messages: list[tuple[str, msgspec.Struct]] = [(topics.map, map_msg)]
-    commands: list[VelocityCommand] = []
-    plans: list[list[tuple[int, int]]] = []
-    core.on_map(_through(map_msg, wire))
-
-    def publish(outputs: TickOutputs) -> TickOutputs:
-        outputs = TickOutputs(
-            _through(outputs.command, wire),
-            _through(outputs.local_plan, wire),
-            _through(outputs.status, wire),
-        )
-        for key, msg in (
-            (topics.cmd_vel, outputs.command),
-            (topics.local_plan, outputs.local_plan),
-            (topics.nav_status, outputs.status),
-        ):
-            if msg is not None:
-                messages.append((key, msg))
-        if outputs.command is not None:
-            commands.append(outputs.command)
-        if outputs.status is not None:
-            sim.record_status(outputs.status)
-        return outputs
-
-    def answer_odometry(odometry: Odometry) -> TickOutputs:
-        request = core.on_odometry(_through(odometry, wire)).plan_request
-        while request is not None:  # as the service: the first plan is asked until adopted
-            reply, path = planner.answer(_through(request, wire))
-            if path is not None:
-                messages.append((topics.global_path, path))
-            if core.on_plan(_through(reply, wire)):
-                assert isinstance(reply, PlanResultMsg)
-                plans.append([(int(r), int(c)) for r, c in reply.path])
-                break
-            if core.phase != "planning":
-                break
-            publish(core.outputs())  # "first plan failed"
-            request = core.retry_first_plan()
-        return publish(core.outputs())
-
-    def publish_tick(tick: TickMessages) -> TickOutputs:
-        messages.extend(
-            [
-                (topics.sensed, tick.sensed),
-                (topics.ground_truth, tick.ground_truth),
-                (topics.clock, tick.clock),
-                (topics.odom, tick.odometry),
-            ]
-        )
-        core.on_sensed(_through(tick.sensed, wire))
-        return answer_odometry(tick.odometry)
-
+    core.on_map(through(map_msg, wire))
+    robot = RobotLoop(core, topics, planner, messages, sim.record_status, wire)
     probe = sim.tick_messages()
     assert probe is not None
     sim.begin_mission(goal.goal_id)
-    idle = publish_tick(probe).status  # no goal yet: the local planner idles
+    idle = robot.publish_tick(probe).status  # no goal yet: the local planner idles
     assert idle is not None and idle.status == "idle", idle
-    messages.append((topics.goal, goal))  # the simulator announces the scenario's goal
-    for ended in core.on_goal(_through(goal, wire)):
-        publish(TickOutputs(status=ended))
-    assert core.latest_odometry is not None
-    ready = answer_odometry(core.latest_odometry).status
+    ready = robot.announce(goal)  # the simulator announces the scenario's goal
     if ready is not None and ready.status in FINAL_STATUSES:  # the first plan failed
         sim.end_before_start(ready)
     elif ready is None or ready.status != "ready":
@@ -237,12 +167,14 @@ def run_in_process(
     else:
         sim.set_initial_heading(ready.initial_heading_rad)
     while (tick := sim.tick_messages()) is not None:
-        outputs = publish_tick(tick)
+        outputs = robot.publish_tick(tick)
         sim.apply(outputs.command, outputs.status)
     messages.append((topics.ground_truth, sim.ground_truth()))
     outcome = sim.outcome()
     messages.append((topics.outcome, outcome))
-    return InProcessRun(outcome, sim.trajectory, commands, messages, core.navigator, plans)
+    return InProcessRun(
+        outcome, sim.trajectory, robot.commands, messages, core.navigator, robot.plans
+    )
 
 
 __all__ = ["InProcessGlobalPlanner", "InProcessRun", "run_in_process"]

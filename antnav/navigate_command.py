@@ -135,15 +135,8 @@ def run_navigation(
     """:func:`antnav.navigation.navigate`, its failures turned into CliErrors."""
     from antnav.navigation import navigate
     from services.global_planner.planner import NoPathError
-    from services.local_planner.config.files import PlannerConfigError, load_planner_config
 
-    config = None
-    if config_file is not None:
-        try:
-            config = load_planner_config(config_file)
-        except PlannerConfigError as err:
-            raise CliError("bad_planner_config", str(err)) from None
-        planner = config.variant
+    config, planner = planner_config(config_file, planner)
     from sim.scenario import ScenarioError
 
     try:
@@ -152,6 +145,20 @@ def run_navigation(
         raise CliError("bad_scenario", str(err)) from None
     except NoPathError as err:
         raise CliError("no_path", f"{scenario.name}: {err}", EXIT_NO_RESULT) from None
+
+
+def planner_config(config_file: str | None, planner: str) -> tuple[Any, str]:
+    """``--planner-config``'s configuration (None without one) and the DWA variant it
+    names (else ``--planner``); a bad file is a one-line CliError."""
+    from services.local_planner.config.files import PlannerConfigError, load_planner_config
+
+    if config_file is None:
+        return None, planner
+    try:
+        config = load_planner_config(config_file)
+    except PlannerConfigError as err:
+        raise CliError("bad_planner_config", str(err)) from None
+    return config, config.variant
 
 
 def finite_or_none(value: Any) -> Any:
@@ -183,6 +190,10 @@ def run(args: argparse.Namespace) -> int:
     check_output_path("--animate", args.animate, (".gif",))
     scenario = load(args.scenario)
     warm_up()
+    if scenario.is_fleet:
+        from antnav.fleet_command import run_fleet
+
+        return run_fleet(args, scenario)
     outcome = run_navigation(scenario, args.planner, args.seed, args.planner_config)
     if args.plot:  # before printing, so a bad --plot path reports one error and nothing else
         write_plot(scenario, {args.planner: outcome}, args.plot, _title(scenario, outcome))
@@ -212,8 +223,9 @@ def navigation_json(scenario: Scenario, outcome: Any) -> dict[str, object]:
         if key == "seed":
             payload["cell_size_m"] = grid.cell_size_m
             payload["start_xy_m"] = outcome.trajectory[0][1:3] if outcome.trajectory else None
-            payload["goal"] = list(scenario.goal_spec().cell)
-            payload["goal_xy_m"] = list(grid.cell_center_xy(scenario.goal_spec().cell))
+            goal = scenario.goal
+            payload["goal"] = list(goal.cell) if goal is not None else None
+            payload["goal_xy_m"] = list(grid.cell_center_xy(goal.cell)) if goal else None
         if key in in_metres:
             metres_key, cells = in_metres[key]
             payload[metres_key] = [list(xy) for xy in grid.cells_to_xy(cells)]

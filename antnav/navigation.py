@@ -15,7 +15,9 @@ from services.global_planner.planner import NoPathError
 from sim.scenario import Scenario
 
 if TYPE_CHECKING:
+    from common.messages import MissionOutcome
     from services.local_planner.config import PlannerConfig
+    from services.local_planner.navigator import Navigator
 
 LocalPlannerVariant = Literal["traditional", "improved"]
 
@@ -89,12 +91,23 @@ def navigate(
     run = run_in_process(
         scenario, variant, seed, algorithm=GLOBAL_ALGORITHM, wire=False, config=config
     )
-    outcome = run.outcome
     if not run.plans:
-        raise NoPathError(outcome.reason)
-    navigator = run.navigator
+        raise NoPathError(run.outcome.reason)
+    return _navigation_outcome(
+        scenario.name, variant, run.outcome, run.trajectory, run.plans, run.navigator
+    )
+
+
+def _navigation_outcome(
+    scenario_name: str,
+    variant: str,
+    outcome: MissionOutcome,
+    trajectory: list[list[float]],
+    plans: list[list[Cell]],
+    navigator: Navigator | None,
+) -> NavigationOutcome:
     return NavigationOutcome(
-        scenario=scenario.name,
+        scenario=scenario_name,
         planner=variant,
         seed=outcome.seed,
         reached=outcome.reached,
@@ -107,9 +120,58 @@ def navigate(
         compute_ms_per_step=outcome.compute_ms_per_step,
         samples_per_step=outcome.samples_per_step,
         reason=outcome.reason,
-        trajectory=run.trajectory,
-        global_path=run.plans[0],
+        trajectory=trajectory,
+        global_path=plans[0] if plans else [],
         followed_nodes=navigator.followed_nodes if navigator is not None else [],
-        plans=run.plans,
+        plans=plans,
         sensed_cells=sorted(navigator.sensed_cells) if navigator is not None else [],
     )
+
+
+@dataclass
+class FleetOutcome:
+    """A finished fleet run: each robot's outcome by name, and the fleet's figures."""
+
+    robots: list[tuple[str, NavigationOutcome]]
+    robot_collisions: int
+    """Robots whose mission ended touching another robot."""
+    obstacle_collisions: int
+    """Robots whose mission ended touching anything else (a cell, a moving obstacle)."""
+    makespan_s: float
+    """Simulated time until the last robot's mission ended."""
+
+    @property
+    def reached(self) -> int:
+        return sum(1 for _, outcome in self.robots if outcome.reached)
+
+    def fleet_json(self) -> dict[str, object]:
+        return {
+            "robots": len(self.robots),
+            "reached": self.reached,
+            "robot_collisions": self.robot_collisions,
+            "obstacle_collisions": self.obstacle_collisions,
+            "makespan_s": self.makespan_s,
+        }
+
+
+def navigate_fleet(
+    scenario: Scenario,
+    variant: LocalPlannerVariant = "improved",
+    seed: int | None = None,
+    *,
+    config: PlannerConfig | None = None,
+) -> FleetOutcome:
+    """Every robot of ``scenario`` to its goal in one world (:mod:`antnav.fleet_mission`)."""
+    from antnav.fleet_mission import run_fleet_in_process
+
+    run = run_fleet_in_process(
+        scenario, variant, seed, algorithm=GLOBAL_ALGORITHM, wire=False, config=config
+    )
+    robots = [
+        (r.name, _navigation_outcome(scenario.name, variant, r.outcome, r.trajectory, r.plans,
+                                     r.navigator))
+        for r in run.robots
+    ]  # fmt: skip
+    robot_hits = sum(1 for r in run.robots if r.collided_with is not None)
+    other_hits = sum(1 for r in run.robots if r.outcome.collisions and r.collided_with is None)
+    return FleetOutcome(robots, robot_hits, other_hits, run.makespan_s)

@@ -201,6 +201,52 @@ def plot_navigation(
     plt.close(fig)
 
 
+def plot_fleet(
+    grid: OccupancyGrid,
+    robots: Sequence[tuple[str, object]],
+    out: str | Path,
+    title: str = "",
+    added_cells: Sequence[Cell] = (),
+    obstacle_routes: Sequence[Sequence[tuple[float, float]]] = (),
+) -> None:
+    """Every robot of a fleet run in its own colour: global path (dashed), trajectory,
+    start (disc), goal (star) and where a collision ended it (cross), in metres.
+
+    ``robots`` are ``(name, NavigationOutcome)`` pairs in the fleet's order.
+    """
+    from antnav.navigation import NavigationOutcome
+
+    fig, ax = plt.subplots(figsize=(7.0, 7.0))
+    draw_grid(ax, grid, cell_lines=grid.rows * grid.cols <= 4096)
+    for cell in added_cells:
+        ax.add_patch(cell_rectangle(grid, cell, color="0.6", zorder=2))
+    for route in obstacle_routes:
+        pts = np.asarray(route, dtype=float).reshape(-1, 2)
+        ax.plot(pts[:, 0], pts[:, 1], ":", color="purple", linewidth=1.2)
+    colours = [plt.get_cmap("tab10")(i) for i in range(10)]
+    for i, (name, run) in enumerate(robots):
+        assert isinstance(run, NavigationOutcome)
+        colour = colours[i % len(colours)]
+        traj = np.asarray(run.trajectory, dtype=float).reshape(-1, 6)
+        draw_cell_path(ax, grid, run.global_path, color=colour, linestyle="--", linewidth=0.8,
+                       alpha=0.6)  # fmt: skip
+        status = "reached" if run.reached else run.reason
+        if len(traj):
+            ax.plot(traj[:, 1], traj[:, 2], color=colour, linewidth=1.8,
+                    label=f"{name}: {status}")  # fmt: skip
+            ax.plot(traj[0, 1], traj[0, 2], "o", color=colour, markersize=6)
+            if run.collisions:
+                ax.plot(traj[-1, 1], traj[-1, 2], "x", color="black", markersize=9, mew=2)
+        if run.global_path:
+            gx, gy = grid.cell_center_xy(run.global_path[-1])
+            ax.plot(gx, gy, "*", color=colour, markersize=12, markeredgecolor="black")
+    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.08), ncol=3, fontsize=7)
+    ax.set_title(title)
+    fig.tight_layout()
+    fig.savefig(out, dpi=120)
+    plt.close(fig)
+
+
 FrameProgress = Callable[[int, int], None]
 """Called as each frame is drawn, with (frames drawn so far, frames in all)."""
 

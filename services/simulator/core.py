@@ -245,6 +245,15 @@ class SimulatorCore:
         brakes the robot, and the tick counts as missed).  True once the
         mission is over.
         """
+        if self.take_answer(command, status):
+            return True
+        self.world.advance()
+        return self.after_step()
+
+    def take_answer(self, command: VelocityCommand | None, status: NavigationStatus | None) -> bool:
+        """Lockstep's first half (a fleet takes every robot's before stepping them all):
+        a final status ends the mission (True: no step for this robot); else the command
+        of this tick is given to the base, or the tick counts as missed."""
         if self.done:
             return True
         if status is not None and status.tick == self.tick:
@@ -252,12 +261,11 @@ class SimulatorCore:
             if self._final(status):
                 return True
         if command is not None and command.tick == self.tick:
-            self.world.step(command.v_mps, command.w_rps, self.world.time_s)
+            self.world.receive(command.v_mps, command.w_rps, self.world.time_s)
             self._applied_command_tick = command.tick
         else:
             self.missed_ticks += 1
-            self.world.step_without_command()
-        return self._after_step()
+        return False
 
     def apply_latest(
         self, command: VelocityCommand | None, status: NavigationStatus | None
@@ -287,7 +295,7 @@ class SimulatorCore:
         else:
             self.missed_ticks += 1
             self.world.step_without_command()
-        return self._after_step()
+        return self.after_step()
 
     def end_before_start(self, status: NavigationStatus) -> bool:
         """End the mission on a final status answering the probe (the current tick, not
@@ -318,7 +326,9 @@ class SimulatorCore:
             self.reason = status.reason or status.status
         return True
 
-    def _after_step(self) -> bool:
+    def after_step(self) -> bool:
+        """Count the step the world just took; True once the mission is over (collision,
+        time limit)."""
         self.steps += 1
         self.world_steps += 1
         self.tick += 1

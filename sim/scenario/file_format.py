@@ -12,6 +12,7 @@ from typing import Annotated, Any, Literal
 import msgspec
 
 from common.robot import CONTROL_PERIOD_S, RobotLimits
+from sim.scenario.errors import MISSING, ScenarioError
 from sim.scenario.limits import MAX_SEED
 from sim.world import DEFAULT_DETECTION_RADIUS_M
 
@@ -144,13 +145,20 @@ class Scenario(msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_only=
     def start_spec(self) -> StartSpec:
         """``[start]`` of a single-robot scenario (:meth:`for_robot` makes one of a fleet)."""
         if self.start is None:
-            raise ValueError(f"scenario {self.name!r} is a fleet: pick a robot (for_robot)")
+            names = ", ".join(spec.name for spec in self.robots)
+            raise ScenarioError(
+                f"scenario {self.name!r}", "robots", names,
+                "a fleet: name one of its robots (e.g. --robot NAME)",
+            )  # fmt: skip
         return self.start
 
     def goal_spec(self) -> GoalSpec:
-        """``[goal]`` of a single-robot scenario; ValueError if it has none."""
+        """``[goal]`` of a single-robot scenario; a ScenarioError if it has none."""
         if self.goal is None:
-            raise ValueError(f"scenario {self.name!r} gives this robot no goal")
+            raise ScenarioError(
+                f"scenario {self.name!r}", "goal", MISSING,
+                "no [goal] (its goals come at runtime: antnav goal, antnav up --no-goal)",
+            )  # fmt: skip
         return self.goal
 
     def with_overrides(self, **changes: Any) -> Scenario:

@@ -1,6 +1,7 @@
 """The robots of a scenario: ``[start]``/``[goal]`` or ``[[robots]]``, each start free.
 
-A single-robot file needs ``[start]`` and ``[goal]``; a fleet gives ``[[robots]]``
+A single-robot file needs ``[start]`` (without ``[goal]`` its goals come at runtime:
+``antnav navigate`` refuses it, the services take it); a fleet gives ``[[robots]]``
 instead, each with a name that is a usable key segment (``{ns}/{name}/odom``),
 unique, a start whose footprint is free and overlaps no other robot's, an optional
 goal on a free cell and an optional radius.  Errors name the table and field
@@ -27,13 +28,13 @@ from sim.scenario.limits import MAX_ROBOT_LIMIT
 def validate_robots(scenario: Scenario, grid: OccupancyGrid, source: str) -> None:
     """Either form's robots, see the module docstring."""
     if not scenario.robots:
-        if scenario.start is None or scenario.goal is None:
-            missing = "start" if scenario.start is None else "goal"
+        if scenario.start is None:
             raise ScenarioError(
-                source, missing, MISSING, "needs [start] and [goal], or [[robots]] tables"
+                source, "start", MISSING, "needs [start] (and [goal]), or [[robots]] tables"
             )
         validate_start(grid, scenario.start, scenario.robot.radius_m, "start", source)
-        require_free_cell(grid, scenario.goal.cell, "goal.cell", source)
+        if scenario.goal is not None:  # none: goals come at runtime
+            require_free_cell(grid, scenario.goal.cell, "goal.cell", source)
         return
     for table in ("start", "goal"):
         if getattr(scenario, table) is not None:
@@ -58,7 +59,7 @@ def validate_robots(scenario: Scenario, grid: OccupancyGrid, source: str) -> Non
             if math.hypot(x_m - other_x, y_m - other_y) <= radius_m + other_radius:
                 raise ScenarioError(
                     source, f"{prefix}.start", _start_value(spec.start),
-                    f"overlaps robot {name!r}'s start (centres "
+                    f"overlaps the start of robot {name!r} (centres "
                     f"{math.hypot(x_m - other_x, y_m - other_y):.3g} m apart, radii "
                     f"{radius_m:g} + {other_radius:g} m)",
                 )  # fmt: skip

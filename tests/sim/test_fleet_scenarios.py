@@ -40,12 +40,19 @@ def test_a_fleet_has_named_robots_each_with_its_own_view() -> None:
     assert r1.goal_spec().cell == (3, 5) and r1.start_spec().cell == (0, 0)
     assert r2.goal is None and r2.robot.radius_m == 0.3 and r1.robot.radius_m == 0.0
     assert not r1.is_fleet
-    with pytest.raises(ValueError, match="no goal"):
+    with pytest.raises(ScenarioError, match="no \\[goal\\]"):
         r2.goal_spec()
     with pytest.raises(KeyError, match="r3"):
         scenario.for_robot("r3")
-    with pytest.raises(ValueError, match="fleet"):
+    with pytest.raises(ScenarioError, match="fleet"):
         scenario.start_spec()
+
+
+def test_a_single_robot_file_without_a_goal_takes_its_goals_at_runtime() -> None:
+    scenario = parse_scenario(MAP + "[start]\ncell = [0, 0]\n")
+    assert scenario.goal is None and scenario.fleet()[0].goal is None
+    with pytest.raises(ScenarioError, match="at runtime"):
+        scenario.goal_spec()
 
 
 def test_the_single_robot_form_is_a_fleet_of_one_named_robot() -> None:
@@ -60,7 +67,6 @@ def test_the_single_robot_form_is_a_fleet_of_one_named_robot() -> None:
     ("tables", "field", "words"),
     [
         ("", "start", "[[robots]]"),
-        ("[start]\ncell = [0, 0]\n", "goal", "[[robots]]"),
         (
             '[start]\ncell = [0, 0]\n[[robots]]\nname = "a"\nstart = { cell = [1, 1] }\n',
             "start",
@@ -90,7 +96,7 @@ def test_the_single_robot_form_is_a_fleet_of_one_named_robot() -> None:
             '[[robots]]\nname = "a"\nstart = { x = 0.5, y = 0.5 }\nradius_m = 0.3\n'
             '[[robots]]\nname = "b"\nstart = { x = 1.0, y = 0.5 }\nradius_m = 0.3\n',
             "robots[1].start",
-            "overlaps robot 'a'",
+            "overlaps the start of robot 'a'",
         ),
         (
             '[[robots]]\nname = "a"\nstart = { cell = [0, 0] }\nradius_m = 0.001\n',

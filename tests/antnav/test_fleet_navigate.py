@@ -1,0 +1,102 @@
+"""A fleet in one process (issue 11): `antnav navigate` on a fleet scenario, one loop for all."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import msgspec
+import pytest
+
+from antnav.fleet_mission import run_fleet_in_process
+from antnav.mission import run_in_process
+from antnav.navigation import navigate_fleet
+from sim.scenario import SCENARIO_DIR, load_scenario, parse_scenario
+from sim.shipped import load_named_scenario
+
+REPO = Path(__file__).resolve().parents[2]
+FLEET_DIR = SCENARIO_DIR / "fleet"
+
+
+@pytest.mark.parametrize("name", ["corridor-oncoming", "sample-small"])
+def test_a_single_robot_scenario_runs_the_same_as_a_fleet_of_one(name: str) -> None:
+    scenario = load_named_scenario(name)
+    alone = run_in_process(scenario, "improved", 0, wire=False)
+    (robot,) = run_fleet_in_process(scenario, "improved", 0, wire=False).robots
+    wall_clock = {"compute_ms_per_step": 0.0}
+    assert msgspec.structs.replace(robot.outcome, **wall_clock) == msgspec.structs.replace(
+        alone.outcome, **wall_clock
+    )
+    assert robot.trajectory == alone.trajectory and robot.plans == alone.plans
+
+
+def test_four_robots_crossing_an_open_hall_all_arrive_without_touching() -> None:
+    outcome = navigate_fleet(load_scenario(FLEET_DIR / "fleet-open-crossing.toml"), "improved", 0)
+    assert outcome.reached == 4 and outcome.robot_collisions == outcome.obstacle_collisions == 0
+    assert [name for name, _ in outcome.robots] == ["north", "south", "west", "east"]
+    times = [run.time_to_goal_s for _, run in outcome.robots]
+    assert outcome.makespan_s == pytest.approx(max(t for t in times if t is not None))
+
+
+def test_a_robot_without_a_goal_ends_at_once_and_stays_an_obstacle() -> None:
+    text = """
+name = "parked"
+time_limit_s = 60
+[map]
+inline = '''
+..........
+..........
+..........
+'''
+[robot]
+radius_m = 0.3
+[[robots]]
+name = "mover"
+start = { cell = [1, 0] }
+goal = { cell = [1, 9] }
+[[robots]]
+name = "parked"
+start = { cell = [1, 5] }
+"""
+    outcome = navigate_fleet(parse_scenario(text), "improved", 0)
+    runs = dict(outcome.robots)
+    assert runs["parked"].reason == "no goal given" and not runs["parked"].reached
+    assert runs["parked"].trajectory_length_m == 0.0
+    mover = runs["mover"]
+    assert mover.reached and mover.collisions == 0, mover.reason
+    # the replan after no progress routed round the parked robot (resting_obstacles)
+    assert max(abs(y - 1.5) for _, _, y, *_ in mover.trajectory) >= 0.3 + 0.3 - 1e-9
+    assert any((0, 5) in plan or (2, 5) in plan for plan in mover.plans[1:])
+
+
+def test_navigate_json_for_a_fleet_has_every_robot_and_the_fleet() -> None:
+    done = subprocess.run(
+        [sys.executable, "-m", "antnav.cli", "navigate", "--scenario",
+         str(FLEET_DIR / "fleet-open-crossing.toml"), "--json"],
+        cwd=REPO, capture_output=True, text=True, timeout=600,
+    )  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    payload = json.loads(done.stdout)
+    assert payload["fleet"] == {
+        "robots": 4, "reached": 4, "robot_collisions": 0, "obstacle_collisions": 0,
+        "makespan_s": pytest.approx(payload["fleet"]["makespan_s"]),
+    }  # fmt: skip
+    single = subprocess.run(
+        [sys.executable, "-m", "antnav.cli", "navigate", "--scenario", "sample-small", "--json"],
+        cwd=REPO, capture_output=True, text=True, timeout=600,
+    )  # fmt: skip
+    single_keys = set(json.loads(single.stdout))
+    for robot in payload["robots"]:
+        assert set(robot) == single_keys | {"name"}
+        assert robot["reached"] and robot["goal_xy_m"] is not None
+
+
+def test_animate_is_refused_for_a_fleet_with_a_clear_error(tmp_path: Path) -> None:
+    done = subprocess.run(
+        [sys.executable, "-m", "antnav.cli", "navigate", "--scenario",
+         str(FLEET_DIR / "fleet-swap-corridor.toml"), "--animate", str(tmp_path / "a.gif")],
+        cwd=REPO, capture_output=True, text=True, timeout=600,
+    )  # fmt: skip
+    assert done.returncode == 2 and "--plot" in done.stderr and "Traceback" not in done.stderr
