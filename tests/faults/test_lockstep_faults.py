@@ -18,7 +18,8 @@ from pathlib import Path
 import pytest
 
 from common.bus import LEASE_MS
-from common.recording import inspect_recording
+from common.messages import MissionOutcome, decode
+from common.recording import inspect_recording, iter_recorded
 from common.robot import (
     BRAKING_DECEL_MPS2,
     COMMAND_TIMEOUT_S,
@@ -194,7 +195,9 @@ def test_without_the_simulator_the_local_planner_stops_commanding_and_resumes(
 def test_the_mission_does_not_need_the_recorder_and_a_restart_keeps_its_file(
     tmp_path: Path, sig: signal.Signals
 ) -> None:
-    run = FaultRun("paper-20x20-dynamic", tmp_path)
+    # Two missions: on an idle machine the first may end while the recorder is still
+    # down (lockstep runs a tick in ~2 ms); the second runs wholly after it is back.
+    run = FaultRun("paper-20x20-dynamic", tmp_path, simulator_args=["--missions", "2"])
     with run.running():
         run.start()
         run.wait_tick(FAULT_TICK)
@@ -202,13 +205,23 @@ def test_the_mission_does_not_need_the_recorder_and_a_restart_keeps_its_file(
         run.token_change("recorder", False, since=sent, timeout_s=10.0)
         run.wait_tick(FAULT_TICK + 100)  # the mission goes on without it
         size_then = run.recording.stat().st_size
-        _recover(run, "recorder", sig)
+        back = _recover(run, "recorder", sig)
+        run.wait_until(lambda: len(run.outcomes.items) >= 2, 300.0, "both outcomes")
+        assert run.outcomes.items[-1].wall_s > back, "the last mission ended before it was back"
         _assert_completed(run)
+    last_goal = run.outcomes.messages()[-1].goal_id
     first = inspect_recording(run.recording)
     if sig == signal.SIGKILL:
         assert run.recording.stat().st_size == size_then, "the restart truncated the file"
         assert not first.has_summary and first.recovered_messages
-        second = inspect_recording(run.recording.with_name(f"{run.recording.stem}.1.mcap"))
-        assert second.has_summary and second.counts()[run.topics.outcome] == 1
+        second = run.recording.with_name(f"{run.recording.stem}.1.mcap")
+        assert inspect_recording(second).has_summary
+        assert _recorded_goals(second, run.topics.outcome)[-1] == last_goal
     else:
-        assert first.has_summary and first.counts()[run.topics.outcome] == 1
+        assert first.has_summary
+        assert _recorded_goals(run.recording, run.topics.outcome)[-1] == last_goal
+
+
+def _recorded_goals(path: Path, key: str) -> list[str]:
+    """The goal ids of the outcomes recorded on ``key``, in order."""
+    return [decode(m.payload, MissionOutcome).goal_id for m in iter_recorded(path, [key])]

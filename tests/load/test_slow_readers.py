@@ -17,6 +17,7 @@ the outcome, the tokens — never for speed; the timing is in
 from __future__ import annotations
 
 import contextlib
+import math
 import subprocess
 import sys
 import time
@@ -80,9 +81,17 @@ def disturber(run: FaultRun, *args: str) -> Iterator[None]:
 
 
 def tokens_lost(run: FaultRun, since: float) -> list[str]:
-    """Services whose token went after ``since`` (none may, with every process alive)."""
+    """Services whose token went after ``since`` (none may, with every process alive),
+    but the simulator's once the last outcome is in (``--until-done``: it exits then)."""
     with run.changed:
-        return [e.service for e in run.tokens if e.wall_s >= since and not e.alive]
+        done_s = run.outcomes.items[-1].wall_s if run.outcomes.items else math.inf
+        return [
+            e.service
+            for e in run.tokens
+            if e.wall_s >= since
+            and not e.alive
+            and not (e.service == "simulator" and e.wall_s >= done_s)
+        ]
 
 
 def recorder_alive(run: FaultRun) -> bool:
