@@ -118,12 +118,14 @@ class _Statuses:
 def _run(args: argparse.Namespace, topics: Topics, session: zenoh.Session, goal_id: str) -> int:
     from common.bus import Publisher, TokenHolders, TypedSubscriber
     from common.messages import GoalCancel, NavigationGoal, NavigationStatus, Time
+    from common.topics import local_planner_service
 
-    planners = TokenHolders(session, topics, "local_planner")
+    planner_service = local_planner_service(topics.robot)
+    planners = TokenHolders(session, topics, planner_service)
     if not planners.wait(args.timeout_s):
         raise CliError(
             "no_local_planner",
-            f"antnav goal: no local planner on {topics.alive('local_planner')} "
+            f"antnav goal: no local planner on {topics.alive(planner_service)} "
             f"within {args.timeout_s:g} s",
             EXIT_NO_RESULT,
         )

@@ -47,6 +47,15 @@ RESTART_ARGS: dict[str, tuple[str, ...]] = {"recorder": ("--no-overwrite",)}
 """Arguments a service gets on a restart, after its own (and the bus's)."""
 
 
+def _module(service: str) -> str:
+    """The package a service runs: ``local_planner.r1`` (a fleet robot's) runs
+    ``services.local_planner``."""
+    module = service.split(".", 1)[0]
+    if module not in SERVICE_ORDER:
+        raise ValueError(f"unknown service {service!r}")
+    return module
+
+
 def _die_with_parent() -> None:
     """In the child, before exec: ask the kernel for SIGTERM when the launcher dies."""
     with contextlib.suppress(Exception):
@@ -127,15 +136,18 @@ class Deployment:
         log_dir: Path,
         python: str = sys.executable,
     ) -> Deployment:
+        # Services in SERVICE_ORDER; a fleet's local planners (local_planner.r1, ...) run
+        # services.local_planner.  A service's own arguments come after the bus's, so its
+        # --robot (a fleet robot's) wins.
+        ordered = sorted(service_args, key=lambda name: SERVICE_ORDER.index(_module(name)))
         services = {
             name: ServiceProcess(
                 name,
-                [python, "-m", f"services.{name}", *service_args[name], *bus_args],
+                [python, "-m", f"services.{_module(name)}", *bus_args, *service_args[name]],
                 log_dir / f"{name}.log",
-                restart_args=RESTART_ARGS.get(name, ()),
+                restart_args=RESTART_ARGS.get(_module(name), ()),
             )
-            for name in SERVICE_ORDER
-            if name in service_args
+            for name in ordered
         }
         return cls(services)
 
@@ -170,7 +182,7 @@ class Deployment:
 
     def stop_all(self, order: Sequence[str] | None = None) -> dict[str, int | None]:
         """Stop in reverse start order (the recorder last, so it records everything)."""
-        names = list(order or reversed([n for n in SERVICE_ORDER if n in self.services]))
+        names = list(order or reversed(list(self.services)))  # built in start order
         if "recorder" in names:
             names.remove("recorder")
             names.append("recorder")

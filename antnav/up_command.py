@@ -36,12 +36,14 @@ import queue
 import sys
 import tempfile
 import time
+from collections.abc import Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING
 
 from antnav.errors import EXIT_NO_RESULT, EXIT_OK, CliError
-from antnav.launcher import SERVICE_ORDER, Deployment, ServiceProcess, default_log_dir
+from antnav.launcher import Deployment, ServiceProcess, default_log_dir
 from antnav.navigate_command import resolve_scenario
+from antnav.up_fleet import FleetOutcomes, check_fleet_arguments
 from antnav.up_outcome import mission_result, print_result
 from antnav.up_recording import (
     RECORDER_ERROR_PREFIX,
@@ -51,6 +53,7 @@ from antnav.up_recording import (
     remove_if_empty,
 )
 from common.arguments import positive_int
+from common.topics import local_planner_service
 
 if TYPE_CHECKING:
     import zenoh
@@ -116,9 +119,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def service_arguments(
-    args: argparse.Namespace, scenario: Path, record: Path | None
+    args: argparse.Namespace, scenario: Path, record: Path | None, robots: Sequence[str] = ()
 ) -> dict[str, list[str]]:
-    """Each service's own arguments (the bus arguments are added by the deployment)."""
+    """Each service's own arguments (the bus arguments are added by the deployment); with
+    ``robots`` (a fleet) one local planner per robot, ``local_planner.{robot}``."""
     seed = [] if args.seed is None else ["--seed", str(args.seed)]
     tuning = (
         ["--planner-config", str(Path(args.planner_config).resolve())]
@@ -142,6 +146,10 @@ def service_arguments(
     }
     if record is not None:
         service_args["recorder"] = ["--output", str(record)]
+    if robots:  # a fleet: one local planner process per robot
+        planner_args = service_args.pop("local_planner")
+        for robot in robots:
+            service_args[local_planner_service(robot)] = [*planner_args, "--robot", robot]
     return service_args
 
 
@@ -159,6 +167,8 @@ def run(args: argparse.Namespace) -> int:
         scenario = load_scenario(scenario_path)
     except ScenarioError as err:
         raise CliError("bad_scenario", str(err)) from None
+    if scenario.is_fleet:
+        check_fleet_arguments(args)
     record = None
     if not args.no_record:
         record = Path(args.record) if args.record else default_recording_path(scenario.name)
@@ -179,12 +189,13 @@ def run(args: argparse.Namespace) -> int:
             open_local_hub(namespace=args.namespace, port=args.port, config_file=router_config)
         )
         topics = hub.bus.topics
-        own_args = service_arguments(args, scenario_path, record)
+        robots = [spec.name for spec in scenario.fleet()] if scenario.is_fleet else []
+        own_args = service_arguments(args, scenario_path, record, robots)
         if profile is not None:
             for name in own_args:
                 own_args[name] = [*own_args[name], "--config", str(profile.client_config(name))]
         deployment = Deployment.build(hub.bus.cli_args(), own_args, log_dir)
-        names = [n for n in SERVICE_ORDER if n in deployment.services]
+        names = list(deployment.services)  # in start order
         # The outcome only from the simulator, the status line only from the local planner:
         # a stranger's MissionOutcome must not end the run (common.bus.TokenHolders).
         simulators = TokenHolders(hub.session, topics, "simulator")
@@ -199,16 +210,22 @@ def run(args: argparse.Namespace) -> int:
         outcome_sub = TypedSubscriber(
             hub.session, topics.outcome, MissionOutcome, outcomes.put, senders=simulators
         )
+        fleet = FleetOutcomes(hub.session, topics, robots, simulators) if robots else None
+        if fleet is not None:
+            stack.callback(fleet.close)
         try:
             deployment.start_all()
             _wait_ready(hub.session, topics, names, deployment, recording, args.quiet)
             _say(args, f"antnav up: {', '.join(names)} ready; scenario {scenario.name}")
             deadline = time.monotonic() + timeout_s
+            if fleet is not None:
+                fleet.wait(args.missions, deadline, lambda: _check_services(args, deployment,
+                                                                            recording))  # fmt: skip
             missions = [
                 _wait_outcome(
                     args, deployment, outcomes, latest, deadline - time.monotonic(), recording
                 )
-                for _ in range(0 if args.no_goal else args.missions)
+                for _ in range(0 if args.no_goal or fleet else args.missions)
             ]
             if _keeps_running(args):
                 if missions:
@@ -223,6 +240,8 @@ def run(args: argparse.Namespace) -> int:
         recorder = deployment.services.get("recorder")
         if recorder is not None and exit_codes.get("recorder") not in (0, None):
             recording.note_failure(recorder, args.quiet)
+    if fleet is not None:
+        return fleet.report(args, record, recording, deployment, exit_codes)
     if not missions:  # --no-goal, and no goal came
         _say(args, "antnav up: stopped; no mission ran")
         return EXIT_OK
@@ -337,20 +356,28 @@ def _wait_outcome(
         now = time.monotonic()
         if now > deadline:
             raise CliError("timeout", f"no mission outcome after {timeout_s:g} s", EXIT_NO_RESULT)
-        crashed = [s for s in deployment.crashed() if s.name != "simulator" or s.exit_code()]
-        for service in [s for s in crashed if recording_failed(s)]:
-            recording.note_failure(service, args.quiet)  # the mission goes on unrecorded
-            crashed.remove(service)
-        if crashed:
-            if not args.restart:
-                raise CliError("service_failed", _crash_message(crashed[0]), EXIT_NO_RESULT)
-            for service in crashed:  # Deployment.restart_crashed, minus a failed recording
-                if service.exit_code() != 0:
-                    _say(args, f"antnav up: restarting {service.name} ({_crash_message(service)})")
-                    deployment.restart(service.name)
+        _check_services(args, deployment, recording)
         if not args.quiet and now - shown > 0.5 and "last" in latest:
             shown = now
             _status_line(latest["last"])
+
+
+def _check_services(
+    args: argparse.Namespace, deployment: Deployment, recording: RecordingState
+) -> None:
+    """A crashed service fails the run (or is restarted with ``--restart``); a recorder
+    that stopped on a write failure only fails the recording."""
+    crashed = [s for s in deployment.crashed() if s.name != "simulator" or s.exit_code()]
+    for service in [s for s in crashed if recording_failed(s)]:
+        recording.note_failure(service, args.quiet)  # the mission goes on unrecorded
+        crashed.remove(service)
+    if crashed:
+        if not args.restart:
+            raise CliError("service_failed", _crash_message(crashed[0]), EXIT_NO_RESULT)
+        for service in crashed:  # Deployment.restart_crashed, minus a failed recording
+            if service.exit_code() != 0:
+                _say(args, f"antnav up: restarting {service.name} ({_crash_message(service)})")
+                deployment.restart(service.name)
 
 
 def _status_line(status: NavigationStatus) -> None:

@@ -109,6 +109,13 @@ def topic_name_for_type(cls: type[msgspec.Struct]) -> str | None:
 PLAN_REPLY_TYPES: tuple[type[msgspec.Struct], type[msgspec.Struct]] = (PlanResultMsg, PlanError)
 """A plan query is answered with a PlanResultMsg (``reply``) or a PlanError (``reply_err``)."""
 
+
+def local_planner_service(robot: str) -> str:
+    """The local planner's service name (liveliness, status) for ``robot``: ``local_planner``
+    for the default robot, ``local_planner.{robot}`` for another (a fleet has one each)."""
+    return "local_planner" if robot == DEFAULT_ROBOT else f"local_planner.{robot}"
+
+
 _RESERVED_ROBOT_NAMES = frozenset(
     {key.split("/")[0] for key, _ in SHARED_TOPICS.values()} | {"status", "alive"}
 )
@@ -299,6 +306,7 @@ __all__ = [
     "TOPIC_TYPES",
     "TopicError",
     "Topics",
+    "local_planner_service",
     "topic_name_for_key",
     "topic_name_for_type",
     "type_for_key",

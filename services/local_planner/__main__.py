@@ -10,7 +10,9 @@ Waits for a map on ``{ns}/map`` and a goal on ``{ns}/{robot}/goal``
 The robot's limits, footprint, sensor range and control period come from
 ``--robot-config`` (:mod:`services.local_planner.robot_file`), or from a scenario's
 ``[robot]`` table with ``--scenario`` (a TOML file or a shipped scenario's name; only its
-robot, sensor range, period and seed are used, never its goal), else the paper's robot.
+robot, sensor range, period and seed are used, never its goal; of a fleet scenario, the
+robot named by ``--robot``), else the paper's robot.  A robot other than the default
+announces itself as ``local_planner.{robot}`` (one local planner process per robot).
 
 Exit status: 0 after SIGINT/SIGTERM, 1 if the bus cannot be joined, 2 for bad
 arguments or an unusable robot file or scenario (one line on stderr).
@@ -127,11 +129,20 @@ def _settings(args: argparse.Namespace, robot_name: str) -> LocalPlannerSettings
     """The robot from ``--scenario``, ``--robot-config`` or the paper's."""
     from services.local_planner.core import LocalPlannerSettings
     from services.local_planner.robot_file import RobotFile, load_robot_file
+    from sim.scenario import ScenarioError
     from sim.shipped import load_named_scenario
 
     if args.scenario is not None:
+        scenario = load_named_scenario(args.scenario)
+        if scenario.is_fleet:  # the robot of this name (--robot)
+            try:
+                scenario = scenario.for_robot(robot_name)
+            except KeyError as err:
+                raise ScenarioError(
+                    str(args.scenario), "robots", robot_name, f"{err.args[0]}: pass --robot NAME"
+                ) from None
         return LocalPlannerSettings.from_scenario(
-            load_named_scenario(args.scenario),
+            scenario,
             args.planner,
             algorithm=args.global_algorithm,
             seed=args.seed,

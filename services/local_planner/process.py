@@ -16,9 +16,10 @@ from common.bus import (
     open_session,
 )
 from common.service_status import StatusReporter
+from common.topics import local_planner_service
 from services.local_planner.core import LocalPlannerSettings
 from services.local_planner.plan_asking import FIRST_PLAN_PATIENCE_S, REPLAN_PATIENCE_S
-from services.local_planner.service import SERVICE, LocalPlannerService
+from services.local_planner.service import LocalPlannerService
 from services.local_planner.warm_up import warm_up
 
 log = logging.getLogger("antnav.local_planner")
@@ -27,6 +28,7 @@ log = logging.getLogger("antnav.local_planner")
 def run(args: argparse.Namespace, options: BusOptions, settings: LocalPlannerSettings) -> int:
     """Serve until SIGINT/SIGTERM; the exit status."""
     topics = options.topics
+    service_name = local_planner_service(topics.robot)
     shutdown = install_signal_handlers()
     began = time.perf_counter()
     with open_session(options) as session:
@@ -46,14 +48,14 @@ def run(args: argparse.Namespace, options: BusOptions, settings: LocalPlannerSet
             # The last status, with the final counters, on every way out (a signal while
             # waiting for the map too).
             with StatusReporter(
-                session, topics, SERVICE, counters, service.status_counters
+                session, topics, service_name, counters, service.status_counters
             ) as status:
                 if not service.wait_for_map():
                     return 0
                 warm_began = time.perf_counter()
                 warm_up(settings)
                 log.info("DWA kernels ready in %.2f s", time.perf_counter() - warm_began)
-                with declare_alive(session, topics, SERVICE):
+                with declare_alive(session, topics, service_name):
                     status.set_state("ready")
                     log.info(
                         "%s DWA, %s plans (seed %d), goals on %s, ready %.2f s after start (%s)",

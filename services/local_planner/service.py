@@ -83,7 +83,6 @@ from services.local_planner.plan_asking import (
 from services.local_planner.plan_queries import fetch_map, query_plan
 from services.local_planner.warm_up import warm_up
 
-SERVICE = "local_planner"
 SIMULATOR = "simulator"
 MAP_SERVER = "map_server"
 GLOBAL_PLANNER = "global_planner"

@@ -69,6 +69,7 @@ import logging
 import sys
 import time
 from collections.abc import Sequence
+from typing import TYPE_CHECKING
 
 from common.arguments import positive_float, positive_int
 from common.bus import (
@@ -87,6 +88,9 @@ from common.messages import (
 from common.service_main import service_main
 from common.service_status import StatusReporter
 from services.simulator.service import SimulatorService
+
+if TYPE_CHECKING:
+    from sim.scenario import Scenario
 
 SERVICE = "simulator"
 DEFAULT_DEADLINE_S = 2.0
@@ -165,6 +169,11 @@ def build_parser() -> argparse.ArgumentParser:
 
 def run(args: argparse.Namespace, options: BusOptions, scenario: object) -> int:
     """Run the mission (and idle, without ``--until-done``) until done or signalled."""
+    from sim.scenario import Scenario
+
+    assert isinstance(scenario, Scenario)
+    if scenario.is_fleet:
+        return run_fleet(args, options, scenario)
     topics = options.topics
     shutdown = install_signal_handlers()
     with open_session(options) as session:
@@ -183,6 +192,41 @@ def run(args: argparse.Namespace, options: BusOptions, scenario: object) -> int:
                 outcome = serve_missions(service, args)
                 if args.until_done and outcome is not None:
                     time.sleep(FLUSH_S)
+        finally:
+            service.close()
+    return 0
+
+
+def run_fleet(args: argparse.Namespace, options: BusOptions, scenario: Scenario) -> int:
+    """A fleet scenario (:mod:`services.simulator.fleet_service`): ``--missions`` fleet
+    missions, then (without ``--until-done``) the world stays up, paused."""
+    from services.simulator.fleet_core import FleetSimulatorCore
+    from services.simulator.fleet_service import FleetSimulatorService
+
+    topics = options.topics
+    shutdown = install_signal_handlers()
+    with open_session(options) as session:
+        counters = BusCounters()
+        service = FleetSimulatorService(session, topics, scenario, args, shutdown, counters)
+        try:
+            with (
+                StatusReporter(
+                    session, topics, SERVICE, counters, service.status_counters
+                ) as status,
+                declare_alive(session, topics, SERVICE),
+            ):
+                status.set_state("ready")
+                log.info("%s, a fleet of %d, lockstep (%s)", scenario.name, len(service.links),
+                         describe(options))  # fmt: skip
+                for mission in range(args.missions):
+                    if mission:
+                        service.core = FleetSimulatorCore(scenario, "lockstep")
+                    if service.run_mission() is None:
+                        break
+                if args.until_done:
+                    time.sleep(FLUSH_S)
+                else:
+                    shutdown.wait()
         finally:
             service.close()
     return 0
@@ -230,14 +274,26 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 def _setup(args: argparse.Namespace) -> tuple[BusOptions, object]:
     """Bus options and the scenario, every problem found now, as one line."""
-    from sim.scenario import build_world, randomized_phases
+    from sim.scenario import ScenarioError, build_fleet, build_world, randomized_phases
+    from sim.scenario.errors import MISSING
     from sim.shipped import load_named_scenario
 
     options = options_from_args(args)
     scenario = load_named_scenario(args.scenario)
     if args.phase_seed is not None:
         scenario = randomized_phases(scenario, args.phase_seed)
-    build_world(scenario)
+    if scenario.is_fleet:
+        for option, given in (("--realtime", args.realtime),
+                              ("--no-scenario-goal", args.no_scenario_goal)):  # fmt: skip
+            if given:
+                raise ScenarioError(
+                    str(args.scenario), "robots", MISSING,
+                    f"a fleet scenario runs in lockstep with its goals: {option} is not "
+                    "available for fleets yet",
+                )  # fmt: skip
+        build_fleet(scenario)
+    else:
+        build_world(scenario)
     return options, scenario
 
 

@@ -81,6 +81,12 @@ class FleetSimulatorCore:
         self.robots[name].end_before_start(status)
         self._settle(name)
 
+    def end_on(self, name: str, status: NavigationStatus) -> None:
+        """Robot ``name``'s mission ends on a final status of any tick (canceled between
+        ticks)."""
+        self.robots[name].end_on(status)
+        self._settle(name)
+
     def apply(self, answers: Mapping[str, Answer]) -> bool:
         """One lockstep period for the fleet (see the module docstring); True once every
         robot's mission is over."""

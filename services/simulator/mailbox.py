@@ -12,8 +12,9 @@ from services.simulator.core import FINAL_STATUSES
 class Mailbox:
     """The local planner's commands, statuses and liveliness, for the main thread."""
 
-    def __init__(self) -> None:
-        self.changed = threading.Condition()
+    def __init__(self, changed: threading.Condition | None = None) -> None:
+        self.changed = changed or threading.Condition()
+        """Notified on every change (a fleet's robots share one, to wait on them all)."""
         self.active_goal: NavigationGoal | None = None
         """The goal of the mission running (statuses about other goals are not ours)."""
         self.pending_goal: NavigationGoal | None = None

@@ -30,12 +30,11 @@ from common.messages import (
     Time,
     VelocityCommand,
 )
-from common.topics import Topics
+from common.topics import Topics, local_planner_service
 from services.simulator.core import FINAL_STATUSES, SimulatorCore, TickMessages
 from services.simulator.mailbox import Mailbox
 from services.simulator.ticking import run_lockstep, run_realtime
 
-LOCAL_PLANNER = "local_planner"
 WAITING_LOG_PERIOD_S = 5.0
 IDLE_REPEAT_S = 0.5
 """While there is no goal, the current tick is published again this often (the world
@@ -85,7 +84,8 @@ class SimulatorService:
         self._goal_ids = f"{secrets.token_hex(3)}"
         """Makes this process's scenario goal ids its own (a restarted simulator's differ)."""
         # Commands and statuses only from the session holding the local planner's token.
-        self.planners = TokenHolders(session, topics, LOCAL_PLANNER, self.mailbox.on_holders)
+        self.planner_service = local_planner_service(topics.robot)
+        self.planners = TokenHolders(session, topics, self.planner_service, self.mailbox.on_holders)
         self._subscribers: list[
             TypedSubscriber[VelocityCommand]
             | TypedSubscriber[NavigationStatus]
@@ -136,7 +136,9 @@ class SimulatorService:
                 if mailbox.changed.wait_for(lambda: mailbox.planner_alive, timeout=0.1):
                     return True
             if time.monotonic() - last_log >= WAITING_LOG_PERIOD_S:
-                log.info("waiting for the local planner (%s)", self.topics.alive(LOCAL_PLANNER))
+                log.info(
+                    "waiting for the local planner (%s)", self.topics.alive(self.planner_service)
+                )
                 last_log = time.monotonic()
         return False
 

@@ -33,6 +33,13 @@ class ServiceProcess:
     stderr_path: Path
     final_stderr: str | None = None
     """What it wrote to stderr, once it has exited."""
+    killed: bool = False
+    """The test killed it (:meth:`kill`): its exit status is not checked."""
+
+    def kill(self) -> None:
+        """SIGKILL, as a crash would."""
+        self.killed = True
+        self.process.send_signal(signal.SIGKILL)
 
     def stderr(self) -> str:
         if self.final_stderr is not None:
@@ -52,7 +59,7 @@ def run_service(module: str, args: Sequence[str], hub: LocalHub) -> Iterator[Ser
         stderr_path = Path(stderr_file.name)
     with open(stderr_path, "wb") as stderr:
         process = subprocess.Popen(
-            [sys.executable, "-m", module, *args, *hub.bus.cli_args()],
+            [sys.executable, "-m", module, *hub.bus.cli_args(), *args],  # args win (--robot)
             cwd=REPO,
             stdout=subprocess.DEVNULL,
             stderr=stderr,
@@ -73,7 +80,7 @@ def run_service(module: str, args: Sequence[str], hub: LocalHub) -> Iterator[Ser
             code = None
         text = service.final_stderr = service.stderr()
         stderr_path.unlink(missing_ok=True)
-        if not failed:
+        if not failed and not service.killed:
             assert code == 0, f"{module} exited with {code}:\n{text}"
 
 
