@@ -8,13 +8,16 @@ token.  A query's payload is a :class:`~common.messages.PlanRequest`; the
 reply is a :class:`~common.messages.PlanResultMsg` (``reply``) or a
 :class:`~common.messages.PlanError` (``reply_err``: bad_request, no_map,
 bad_cell, bad_parameter, too_large, no_path).  Each plan is also published as
-a :class:`~common.messages.GlobalPath` on ``{ns}/{robot}/global_path`` (robot:
-``--robot``).  ``ServiceStatus`` on ``{ns}/status/global_planner`` twice a
-second carries the bus counters plus ``requests``, ``plans``,
-``plan_errors:<code>``, ``fallbacks:astar`` (ACO requests answered with an A*
-path because the map makes the colony too costly: the reply's ``algorithm``
-says ``astar``; see :mod:`services.global_planner.server`), ``map_revision`` and
-``map_updates_applied``.
+a :class:`~common.messages.GlobalPath` on ``{ns}/{robot}/global_path``, the robot
+that asked (its request id's prefix; else ``--robot``).  Queries are answered by a
+pool of one worker thread per CPU (:mod:`services.global_planner.workers`): one
+robot's query never waits for another's whole colony.  ``ServiceStatus`` on
+``{ns}/status/global_planner`` twice a second carries the bus counters plus
+``requests``, ``plans``, ``plan_errors:<code>``, ``fallbacks:astar`` (ACO requests
+answered with an A* path because the map makes the colony too costly: the reply's
+``algorithm`` says ``astar``; see :mod:`services.global_planner.server`),
+``map_revision``, ``map_updates_applied``, and ``workers``, ``queue_depth``,
+``queue_peak``, ``in_flight``, ``queries_dropped``.
 
 Exit status: 0 after SIGINT/SIGTERM, 1 if the bus cannot be joined, 2 for bad
 arguments (one line on stderr).
@@ -31,7 +34,6 @@ from collections.abc import Sequence
 from common.bus import (
     BusCounters,
     BusOptions,
-    Publisher,
     add_bus_arguments,
     declare_alive,
     describe,
@@ -39,10 +41,11 @@ from common.bus import (
     open_session,
     options_from_args,
 )
-from common.messages import GlobalPath
 from common.service_main import service_main
 from common.service_status import StatusReporter
+from services.global_planner.paths_out import RobotPaths
 from services.global_planner.server import MapFollower, MapHolder, PlannerServer
+from services.global_planner.workers import PlanWorkers
 
 SERVICE = "global_planner"
 MAP_RETRY_S = 0.5
@@ -68,11 +71,16 @@ def run(options: BusOptions) -> int:
     began = time.perf_counter()
     with open_session(options) as session:
         counters = BusCounters()
-        paths = Publisher(session, topics.global_path, GlobalPath, counters=counters)
+        paths = RobotPaths(session, topics, counters)
         maps = MapHolder()
         server = PlannerServer(maps, topics, counters=counters, on_path=paths.publish)
+        workers = PlanWorkers(server.handle_query)
         follower = MapFollower(session, topics, maps, counters=counters)
-        with StatusReporter(session, topics, SERVICE, counters, server.status_counters) as status:
+
+        def status_counters() -> dict[str, int]:
+            return {**server.status_counters(), **workers.counters()}
+
+        with StatusReporter(session, topics, SERVICE, counters, status_counters) as status:
             follower.request()
 
             from services.global_planner.planner import warm_up
@@ -90,9 +98,7 @@ def run(options: BusOptions) -> int:
                     last_log = time.monotonic()
                 follower.request()
             if not shutdown.is_set():
-                queryable = session.declare_queryable(
-                    topics.plan, server.handle_query, complete=True
-                )
+                queryable = session.declare_queryable(topics.plan, workers.submit, complete=True)
                 with declare_alive(session, topics, SERVICE):
                     held = maps.snapshot()
                     assert held is not None
@@ -109,6 +115,7 @@ def run(options: BusOptions) -> int:
                     while not shutdown.wait(MAP_RETRY_S):
                         pass
                 queryable.undeclare()
+            workers.shutdown()
         follower.undeclare()
         paths.undeclare()
     return 0

@@ -19,12 +19,12 @@ log names the reason (``aco budget exceeded on 4,000,000 cells (…): A* path``)
 Only a map over the planner's cell limit or colony parameters over theirs
 (iterations, ants, iterations × ants) are still ``too_large``.
 
-Threading: Zenoh runs every callback on its own Python thread.  Plans are
-serialized by one lock; map messages never take it (they swap the map under
-a short lock of their own), and a plan works on the map it snapshotted when
-it began, so a slow plan neither blocks nor is corrupted by a map change.
-(The numba kernels hold the GIL while they run, so a map message that
-arrives during a plan is applied as soon as the kernel returns.)
+Threading: the queryable hands each query to :class:`~services.global_planner.workers.PlanWorkers`,
+a pool of threads (one per CPU), so plans for several robots run at once (the numba
+kernels release the GIL).  A plan works on the map it snapshotted when it began; map
+messages swap the map under a short lock of their own, so a slow plan neither blocks
+nor is corrupted by a map change.  Each GlobalPath goes to the key of the robot that
+asked (the ``robot`` prefix of its request id), so a fleet's paths stay apart.
 
 The map and the requests live beside this module: :mod:`~services.global_planner.map_holder`
 (:class:`MapHolder`), :mod:`~services.global_planner.map_follower` (:class:`MapFollower`)
@@ -88,7 +88,6 @@ class PlannerServer:
         self.topics = topics
         self.counters = counters
         self.on_path = on_path
-        self._plan_lock = threading.Lock()
         self._stats_lock = threading.Lock()
         self.stats: Counter[str] = Counter()
         self.path_revision = 0
@@ -149,40 +148,41 @@ class PlannerServer:
         params = (
             None if request.algorithm == "astar" else params_for(request.algorithm, **overrides)
         )
-        with self._plan_lock:
-            try:
-                result = plan(
-                    grid,
-                    start,
-                    goal,
-                    request.algorithm,
-                    seed=request.seed,
-                    allow_corner_cutting=request.allow_corner_cutting,
-                    aco_params=params,
-                    astar_fallback=True,
-                )
-            except NoPathError as err:
-                raise RequestError("no_path", f"{err} (map revision {held.revision})") from None
-            except GridError as err:
-                raise RequestError("bad_cell", str(err)) from None
-            except PlanTooLargeError as err:
-                raise RequestError("too_large", str(err)) from None
-            except (MemoryError, OverflowError) as err:
-                raise RequestError("too_large", f"the request is too large: {err}") from None
-            except ValueError as err:
-                text = str(err)
-                too_large = "too large" in text or "too much memory" in text
-                code: PlanErrorCode = "too_large" if too_large else "bad_parameter"
-                raise RequestError(code, str(err)) from None
-            if result.fallback is not None:
-                self._count("fallbacks:astar")
-                log.warning(
-                    "plan %s: %s asked on map revision %d: %s (%.2f s)",
-                    request.request_id, request.algorithm, held.revision, result.fallback,
-                    result.runtime_s,
-                )  # fmt: skip
-            msg = plan_result_to_msg(request.request_id, result)
-            encode(msg)  # validate here, so a bad result is an error reply, not a crash
+        # plans run concurrently (PlanWorkers), each on the map snapshot it began with
+        try:
+            result = plan(
+                grid,
+                start,
+                goal,
+                request.algorithm,
+                seed=request.seed,
+                allow_corner_cutting=request.allow_corner_cutting,
+                aco_params=params,
+                astar_fallback=True,
+            )
+        except NoPathError as err:
+            raise RequestError("no_path", f"{err} (map revision {held.revision})") from None
+        except GridError as err:
+            raise RequestError("bad_cell", str(err)) from None
+        except PlanTooLargeError as err:
+            raise RequestError("too_large", str(err)) from None
+        except (MemoryError, OverflowError) as err:
+            raise RequestError("too_large", f"the request is too large: {err}") from None
+        except ValueError as err:
+            text = str(err)
+            too_large = "too large" in text or "too much memory" in text
+            code: PlanErrorCode = "too_large" if too_large else "bad_parameter"
+            raise RequestError(code, str(err)) from None
+        if result.fallback is not None:
+            self._count("fallbacks:astar")
+            log.warning(
+                "plan %s: %s asked on map revision %d: %s (%.2f s)",
+                request.request_id, request.algorithm, held.revision, result.fallback,
+                result.runtime_s,
+            )  # fmt: skip
+        msg = plan_result_to_msg(request.request_id, result)
+        encode(msg)  # validate here, so a bad result is an error reply, not a crash
+        with self._stats_lock:
             self.path_revision += 1
             revision = self.path_revision
         path = GlobalPath(

@@ -5,7 +5,8 @@ from __future__ import annotations
 import json
 import shutil
 import threading
-from collections.abc import Iterator
+import time
+from collections.abc import Callable, Iterator
 from contextlib import ExitStack
 from dataclasses import dataclass
 from pathlib import Path
@@ -162,6 +163,56 @@ def test_concurrent_requests_are_each_answered_as_in_process(running: Running) -
         thread.join(timeout=QUERY_TIMEOUT_S)
     for req in requests:
         assert_same_plan(answers[req.request_id], in_process(running.grid, req))
+
+
+def test_a_quick_query_is_not_held_behind_a_slow_colony(running: Running) -> None:
+    """Queries go to a pool of workers (one per CPU): an A* query asked right after a
+    colony (the two in that order on one session) is answered first.  Only with two
+    CPUs or more (one worker must queue them: the colony first)."""
+    with collect(running.session, running.topics.status(SERVICE), ServiceStatus) as status:
+        workers = status.wait_for(lambda m: len(m) >= 1, WAIT_S)[-1].counters["workers"]
+    if workers < 2:
+        pytest.skip(f"{workers} worker: plans are answered one after the other")
+    order: list[str] = []
+    lock = threading.Lock()
+    slow = request("slow-colony", iterations=10_000, ants=25)  # at the work budget
+
+    def on_reply(name: str) -> Callable[[zenoh.Reply], None]:
+        def record(reply: zenoh.Reply) -> None:
+            assert reply.ok is not None, reply.err
+            with lock:
+                order.append(name)
+
+        return record
+
+    finished = threading.Event()
+    for name, req in (("slow", slow), ("quick", request("quick", algorithm="astar"))):
+        running.session.get(  # sent at once, in this order; the replies come to callbacks
+            running.topics.plan, on_reply(name), payload=encode(req), timeout=QUERY_TIMEOUT_S
+        )
+    deadline = time.monotonic() + QUERY_TIMEOUT_S
+    while time.monotonic() < deadline and not finished.is_set():
+        with lock:
+            if len(order) == 2:
+                finished.set()
+        time.sleep(0.01)
+    assert order == ["quick", "slow"], order
+
+
+def test_each_robots_path_goes_to_its_own_key(running: Running) -> None:
+    namespace = running.topics.namespace
+    fleet_key = Topics(namespace, "r7").global_path
+    with (
+        collect(running.session, fleet_key, GlobalPath) as r7_paths,
+        collect(running.session, running.topics.global_path, GlobalPath) as default_paths,
+    ):
+        answer = ask(running.session, running.topics, encode(request("r7:m0:p0")))
+        assert isinstance(answer, PlanResultMsg), answer
+        (published,) = r7_paths.wait_for(lambda m: len(m) >= 1, WAIT_S)
+        assert published.request_id == "r7:m0:p0"
+        odd = ask(running.session, running.topics, encode(request("a*b:m0:p0")))  # no key
+        assert isinstance(odd, PlanResultMsg), odd
+        default_paths.wait_for(lambda m: any(p.request_id == "a*b:m0:p0" for p in m), WAIT_S)
 
 
 # --- bad requests --------------------------------------------------------------------------
