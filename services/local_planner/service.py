@@ -370,7 +370,7 @@ class LocalPlannerService(PlanAsking):
                      goal.describe() if goal is not None else "?", odom.tick)  # fmt: skip
         request = decision.plan_request
         repeated = decision == (None, None) and self._answered_tick == odom.tick
-        if repeated and self.core.phase in ("running", "done"):
+        if repeated and self.core.phase == "running":  # not once ended: nothing to say again
             self._publish_again(self._answered)
             return
         if request is not None and self.core.pending_is_replan and not self._replan_due():
