@@ -18,12 +18,14 @@ from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:
     from antnav.api import (
+        FleetNavigation,
         GlobalPlan,
         NavigationRun,
         as_grid,
         load_map,
         load_scenario,
         navigate,
+        navigate_fleet,
         plan,
         scenario_from_grid,
     )
@@ -35,6 +37,8 @@ if TYPE_CHECKING:
 _LAZY: dict[str, str] = {
     "plan": "antnav.api",
     "navigate": "antnav.api",
+    "navigate_fleet": "antnav.api",
+    "FleetNavigation": "antnav.api",
     "load_map": "antnav.api",
     "load_scenario": "antnav.api",
     "scenario_from_grid": "antnav.api",
@@ -51,6 +55,7 @@ _LAZY: dict[str, str] = {
 }
 
 __all__ = [
+    "FleetNavigation",
     "GlobalPlan",
     "GridError",
     "MapFormatError",
@@ -64,6 +69,7 @@ __all__ = [
     "load_map",
     "load_scenario",
     "navigate",
+    "navigate_fleet",
     "plan",
     "scenario_from_grid",
 ]

@@ -22,6 +22,7 @@ import numpy as np
 from common.grid import Cell, GridError, OccupancyGrid
 
 if TYPE_CHECKING:
+    from antnav.navigation import NavigationOutcome
     from sim.scenario import Scenario
 
 XY = tuple[float, float]
@@ -235,14 +236,57 @@ def navigate(
     seed: int | None = None,
 ) -> NavigationRun:
     """Run a scenario (a :class:`Scenario`, a shipped scenario's name or a TOML file) to its
-    end with the ``planner`` DWA variant; ``seed`` overrides the scenario's ACO seed."""
+    end with the ``planner`` DWA variant; ``seed`` overrides the scenario's ACO seed.
+    A fleet scenario (``[[robots]]``) is :func:`navigate_fleet`'s: ValueError here."""
     from antnav.navigation import navigate as navigate_scenario
     from sim.scenario import Scenario, scenario_grid
 
     if not isinstance(scenario, Scenario):
         scenario = load_scenario(scenario)
-    outcome = navigate_scenario(scenario, planner, seed)
+    if scenario.is_fleet:
+        raise ValueError(
+            f"scenario {scenario.name!r} is a fleet of {len(scenario.robots)}: use navigate_fleet"
+        )
+    return _run_of(navigate_scenario(scenario, planner, seed), scenario_grid(scenario))
+
+
+@dataclass(frozen=True)
+class FleetNavigation:
+    """A fleet's run: each robot's :class:`NavigationRun` by name, and the fleet's figures."""
+
+    robots: dict[str, NavigationRun]
+    reached: int
+    robot_collisions: int
+    """Robots whose mission ended touching another robot."""
+    obstacle_collisions: int
+    makespan_s: float
+    """Simulated time until the last robot's mission ended."""
+
+
+def navigate_fleet(
+    scenario: Scenario | PathLike,
+    planner: Literal["traditional", "improved"] = "improved",
+    seed: int | None = None,
+) -> FleetNavigation:
+    """Every robot of a scenario (a fleet, or the one robot of a single-robot file) in one
+    world, each with its own local planner, to the end of every robot's mission."""
+    from antnav.navigation import navigate_fleet as navigate_robots
+    from sim.scenario import Scenario, scenario_grid
+
+    if not isinstance(scenario, Scenario):
+        scenario = load_scenario(scenario)
+    fleet = navigate_robots(scenario, planner, seed)
     grid = scenario_grid(scenario)
+    return FleetNavigation(
+        robots={name: _run_of(outcome, grid) for name, outcome in fleet.robots},
+        reached=fleet.reached,
+        robot_collisions=fleet.robot_collisions,
+        obstacle_collisions=fleet.obstacle_collisions,
+        makespan_s=fleet.makespan_s,
+    )
+
+
+def _run_of(outcome: NavigationOutcome, grid: OccupancyGrid) -> NavigationRun:
     return NavigationRun(
         scenario=outcome.scenario,
         planner=outcome.planner,

@@ -167,3 +167,16 @@ def test_the_readme_library_example_runs_and_prints_what_it_says(tmp_path: Path)
     # A whole run: its numbers move with the local planner's tuning, its shape does not.
     assert re.fullmatch(r"True \d+\.\d+ s, \d+\.\d\d m", printed[-1]), printed[-1]
     assert shown[-1].split()[0] == "True"
+
+
+def test_navigate_fleet_runs_every_robot_and_navigate_refuses_a_fleet() -> None:
+    from antnav import navigate_fleet
+
+    crossing = "sim/scenarios/fleet/fleet-open-crossing.toml"
+    fleet = navigate_fleet(str(REPO / crossing))
+    assert list(fleet.robots) == ["north", "south", "west", "east"]
+    assert fleet.reached == 4 and fleet.robot_collisions == 0 and fleet.makespan_s > 0
+    north = fleet.robots["north"]
+    assert north.reached and north.trajectory_xy_m[0] == pytest.approx((7.5, 12.5))
+    with pytest.raises(ValueError, match="navigate_fleet"):
+        navigate(str(REPO / crossing))
