@@ -77,7 +77,8 @@ def run_fleet_in_process(
     sim = FleetSimulatorCore(scenario, planner=variant, seed=seed)
     messages: list[tuple[str, msgspec.Struct]] = [(Topics(namespace).map, map_msg)]
     loops: dict[str, RobotLoop] = {}
-    for spec in scenario.fleet():
+    specs = {spec.name: spec for spec in scenario.fleet()}
+    for spec in specs.values():
         settings = LocalPlannerSettings.from_scenario(
             scenario.for_robot(spec.name), variant, algorithm=algorithm, seed=seed,
             robot=spec.name, standing_goal=False,
@@ -93,7 +94,7 @@ def run_fleet_in_process(
     headings: dict[str, float | None] = {}
     for name, probe in sim.tick_messages().items():
         robot_sim, loop = sim.robots[name], loops[name]
-        spec = next(s for s in scenario.fleet() if s.name == name)
+        spec = specs[name]
         goal_id = f"{scenario.name}:{name}"[-100:] if scenario.is_fleet else scenario.name[:100]
         robot_sim.begin_mission(goal_id or "goal")
         idle = loop.publish_tick(probe).status

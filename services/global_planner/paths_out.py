@@ -30,15 +30,14 @@ class RobotPaths:
 
     def _publisher(self, robot: str) -> Publisher[GlobalPath]:
         with self._lock:
-            publisher = self._publishers.get(robot)
-            if publisher is not None:
-                return publisher
-            try:
-                topics = Topics(self._topics.namespace, robot)
-            except TopicError:
-                robot, topics = self._topics.robot, self._topics
-            if robot not in self._publishers and len(self._publishers) >= MAX_ROBOTS:
-                robot, topics = self._topics.robot, self._topics
+            if robot not in self._publishers:
+                topics = self._topics
+                try:
+                    if len(self._publishers) < MAX_ROBOTS:
+                        topics = Topics(topics.namespace, robot)
+                except TopicError:
+                    pass
+                robot = topics.robot
             if robot not in self._publishers:
                 self._publishers[robot] = Publisher(
                     self._session, topics.global_path, GlobalPath, counters=self._counters

@@ -47,7 +47,7 @@ import numpy as np
 
 from common.geometry import segment_is_clear
 from common.grid import Cell, OccupancyGrid
-from common.obstacles import SensedObstacles
+from common.obstacles import MovingObstacleEstimate, SensedObstacles
 from common.paths import prune_path
 from common.robot import Pose, RobotLimits
 from services.local_planner.behaviours.footprint import (
@@ -59,7 +59,7 @@ from services.local_planner.behaviours.goal_pose import GoalTurn, approach_speed
 from services.local_planner.behaviours.lookahead import visible_target
 from services.local_planner.behaviours.progress import ProgressMonitor
 from services.local_planner.behaviours.recovery import Recovery
-from services.local_planner.behaviours.resting_obstacles import replan_blocked, resting_cells
+from services.local_planner.behaviours.resting_obstacles import cells_under, replan_blocked
 from services.local_planner.behaviours.rotate_in_place import RotateInPlace
 from services.local_planner.behaviours.speed_caps import (
     SpeedCaps,
@@ -117,9 +117,8 @@ class Navigator:
     planner: DWAPlanner = field(init=False)
     known_grid: OccupancyGrid = field(init=False)
     sensed_cells: set[Cell] = field(default_factory=set)
-    resting_cells: set[Cell] = field(default_factory=set)
-    """Cells under moving obstacles at rest in the latest reading (behaviour
-    ``resting_obstacles``): blocked in a replan only."""
+    _resting: list[MovingObstacleEstimate] = field(default_factory=list, init=False)
+    """Moving obstacles at rest in the latest reading (behaviour ``resting_obstacles``)."""
     global_path: list[Cell] = field(default_factory=list)
     followed_nodes: list[Cell] = field(default_factory=list)
     replans: int = 0
@@ -186,7 +185,7 @@ class Navigator:
         nav = self.config.navigator
         self.global_path = list(path)
         # the sub-goals keep to the detour a replan made around obstacles at rest
-        resting = self.resting_cells - {tuple(path[0]), tuple(self.goal)} if path else set()
+        resting = self.resting_cells() - {tuple(path[0]), tuple(self.goal)} if path else set()
         prune_grid = self.known_grid.with_blocked(sorted(resting)) if resting else self.known_grid
         nodes = prune_path(prune_grid.blocked, path) if self.improved else list(path)
         grid = self.static_grid
@@ -292,10 +291,10 @@ class Navigator:
                 return at_goal
         path_blocked = self.observe(sensed)
         resting = self.config.navigator.resting_obstacles
-        if resting.enabled:
-            self.resting_cells = resting_cells(
-                self.static_grid, sensed.moving, resting.max_speed_mps
-            )
+        if resting.enabled:  # their cells only when a replan asks (resting_cells)
+            self._resting = [
+                o for o in sensed.moving if math.hypot(o.vx, o.vy) <= resting.max_speed_mps
+            ]
         if self._tracker is None or self._awaiting_plan:
             return self._brake(pose, "replanning", None)
         if path_blocked:
@@ -384,7 +383,12 @@ class Navigator:
     def replan_blocked_cells(self, start: Cell) -> list[Cell]:
         """What a replan from ``start`` blocks beyond the map: the sensed cells and the
         cells under obstacles at rest, never ``start`` or the goal's cell."""
-        return replan_blocked(self.sensed_cells, self.resting_cells, (start, self.goal))
+        return replan_blocked(self.sensed_cells, self.resting_cells(), (start, self.goal))
+
+    def resting_cells(self) -> set[Cell]:
+        """Cells under moving obstacles at rest in the latest reading (behaviour
+        ``resting_obstacles``): blocked in a replan only."""
+        return cells_under(self.static_grid, self._resting)
 
     def replan_start(self, pose: Pose) -> Cell:
         """The cell to plan from: the robot's cell, or the nearest free known cell."""

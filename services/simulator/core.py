@@ -47,6 +47,9 @@ from common.obstacles import MovingObstacleEstimate
 from sim.scenario import Scenario, build_world
 from sim.world import World
 
+Answer = tuple[VelocityCommand | None, NavigationStatus | None]
+"""A local planner's answer to one tick: its command and its status (either may be absent)."""
+
 FINAL_STATUSES = frozenset({"reached", "stuck", "canceled"})
 """Local planner statuses that end the mission (a goal)."""
 
@@ -377,4 +380,4 @@ class SimulatorCore:
         )
 
 
-__all__ = ["FINAL_STATUSES", "SimulatorCore", "TickMessages"]
+__all__ = ["FINAL_STATUSES", "Answer", "SimulatorCore", "TickMessages"]

@@ -16,13 +16,10 @@ from __future__ import annotations
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 
-from common.messages import ClockMode, MissionOutcome, NavigationStatus, VelocityCommand
-from services.simulator.core import SimulatorCore, TickMessages
+from common.messages import ClockMode, MissionOutcome, NavigationStatus
+from services.simulator.core import Answer, SimulatorCore, TickMessages
 from sim.fleet import Fleet
 from sim.scenario import Scenario
-
-Answer = tuple[VelocityCommand | None, NavigationStatus | None]
-"""A local planner's answer to one tick: its command and its status (either may be absent)."""
 
 
 @dataclass
@@ -38,6 +35,7 @@ class FleetSimulatorCore:
     fleet: Fleet = field(init=False)
     _outcomes: dict[str, MissionOutcome] = field(init=False, default_factory=dict)
     _trajectories: dict[str, list[list[float]]] = field(init=False, default_factory=dict)
+    _ended_by_robot: dict[str, str] = field(init=False, default_factory=dict)
 
     def __post_init__(self) -> None:
         self.robots = {
@@ -106,6 +104,7 @@ class FleetSimulatorCore:
             other = self.fleet.collided_with(name)
             if other is not None and core.reason == "collision":
                 core.reason = f"collision with robot {other}"
+                self._ended_by_robot[name] = other
             if core.done:
                 self._settle(name)
         return self.done
@@ -126,10 +125,8 @@ class FleetSimulatorCore:
         return self._trajectories.get(name) or self.robots[name].trajectory
 
     def robot_collided_with(self, name: str) -> str | None:
-        """The robot ``name`` ran into (or that ran into it) during its mission."""
-        outcome = self.outcome(name)
-        prefix = "collision with robot "
-        return outcome.reason[len(prefix) :] if outcome.reason.startswith(prefix) else None
+        """The robot ``name`` ran into (or that ran into it), ending its mission."""
+        return self._ended_by_robot.get(name)
 
 
 __all__ = ["Answer", "FleetSimulatorCore"]

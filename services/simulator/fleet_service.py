@@ -30,92 +30,20 @@ from collections.abc import Callable
 
 import zenoh
 
-from common.bus import BusCounters, Publisher, TokenHolders, TypedSubscriber
+from common.bus import BusCounters, Publisher
 from common.messages import (
     ClockTick,
-    GroundTruth,
     MissionOutcome,
     NavigationGoal,
-    NavigationStatus,
-    Odometry,
-    SensedObstaclesMsg,
     Time,
-    VelocityCommand,
 )
-from common.topics import Topics, local_planner_service
+from common.topics import Topics
 from services.simulator.core import FINAL_STATUSES, TickMessages
-from services.simulator.fleet_core import Answer, FleetSimulatorCore
-from services.simulator.mailbox import Mailbox
+from services.simulator.fleet_core import FleetSimulatorCore
+from services.simulator.robot_link import RobotLink
 from sim.scenario import Scenario, scenario_grid
 
 log = logging.getLogger("antnav.simulator")
-STATUS_GRACE_S = 0.5
-"""After a robot's command, how long its status may lag (it comes right after)."""
-
-
-class RobotLink:
-    """One robot's keys, publishers, subscriptions and mailbox."""
-
-    def __init__(
-        self,
-        session: zenoh.Session,
-        topics: Topics,
-        counters: BusCounters,
-        changed: threading.Condition,
-    ) -> None:
-        self.topics = topics
-        self.name = topics.robot
-        self.mailbox = Mailbox(changed)
-        self.planner_service = local_planner_service(topics.robot)
-        self.sensed_pub = Publisher(session, topics.sensed, SensedObstaclesMsg, counters=counters)
-        self.truth_pub = Publisher(session, topics.ground_truth, GroundTruth, counters=counters)
-        self.odom_pub = Publisher(session, topics.odom, Odometry, counters=counters)
-        self.outcome_pub = Publisher(session, topics.outcome, MissionOutcome, counters=counters)
-        self.goal_pub = Publisher(session, topics.goal, NavigationGoal, counters=counters)
-        self.planners = TokenHolders(session, topics, self.planner_service, self.mailbox.on_holders)
-        self.subscribers: list[
-            TypedSubscriber[VelocityCommand]
-            | TypedSubscriber[NavigationStatus]
-            | TypedSubscriber[NavigationGoal]
-        ] = [
-            TypedSubscriber(session, topics.cmd_vel, VelocityCommand, self.mailbox.on_command,
-                            counters=counters, senders=self.planners),
-            TypedSubscriber(session, topics.nav_status, NavigationStatus, self.mailbox.on_status,
-                            counters=counters, senders=self.planners),
-            TypedSubscriber(session, topics.goal, NavigationGoal, self.mailbox.on_goal,
-                            counters=counters),
-        ]  # fmt: skip
-
-    def publish_tick(self, msgs: TickMessages) -> None:
-        """Sensed, ground truth, odometry (the clock is the fleet's, published once)."""
-        with self.mailbox.changed:
-            self.mailbox.current_tick = msgs.odometry.tick
-        self.sensed_pub.publish(msgs.sensed)
-        self.truth_pub.publish(msgs.ground_truth)
-        self.odom_pub.publish(msgs.odometry)
-
-    def answer(self, tick: int) -> Answer:
-        with self.mailbox.changed:
-            return self.mailbox.commands.get(tick), self.mailbox.statuses.get(tick)
-
-    def answered(self, tick: int) -> bool:
-        """A final status (for any tick), or this tick's command and status."""
-        mailbox = self.mailbox
-        status = mailbox.statuses.get(tick)
-        if mailbox.final_status is not None or (
-            status is not None and status.status in FINAL_STATUSES
-        ):
-            return True
-        return tick in mailbox.commands and status is not None
-
-    def close(self) -> None:
-        self.planners.undeclare()
-        for subscriber in self.subscribers:
-            subscriber.undeclare()
-        for publisher in (
-            self.sensed_pub, self.truth_pub, self.odom_pub, self.outcome_pub, self.goal_pub,
-        ):  # fmt: skip
-            publisher.undeclare()
 
 
 class FleetSimulatorService:
@@ -304,7 +232,7 @@ class FleetSimulatorService:
                 log.info("%s: local planner back: tick %d and its goal sent again", name,
                          msgs.odometry.tick)  # fmt: skip
                 self.stats["resent_ticks"] += 1
-                link.publish_tick(msgs)
+                link.publish_tick(msgs, self.clock_pub)
                 if goal is not None:
                     link.goal_pub.publish(goal)
                 sent = True
@@ -321,12 +249,9 @@ class FleetSimulatorService:
     # --- plumbing ----------------------------------------------------------------------
 
     def _publish_ticks(self, ticks: dict[str, TickMessages]) -> None:
-        clock = None
-        for name, msgs in ticks.items():
-            self.links[name].publish_tick(msgs)
-            clock = msgs.clock
-        if clock is not None:
-            self.clock_pub.publish(clock)
+        """Every robot's messages; the one clock with the first robot's."""
+        for i, (name, msgs) in enumerate(ticks.items()):
+            self.links[name].publish_tick(msgs, self.clock_pub if i == 0 else None)
 
     def _publish_outcomes(self) -> None:
         for name, core in self.core.robots.items():
@@ -366,4 +291,4 @@ class FleetSimulatorService:
         self.clock_pub.undeclare()
 
 
-__all__ = ["FleetSimulatorService", "RobotLink"]
+__all__ = ["FleetSimulatorService"]

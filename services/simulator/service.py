@@ -18,21 +18,17 @@ from collections.abc import Callable
 
 import zenoh
 
-from common.bus import BusCounters, Publisher, TokenHolders, TypedSubscriber
+from common.bus import BusCounters, Publisher
 from common.messages import (
     ClockTick,
-    GroundTruth,
     MissionOutcome,
     NavigationGoal,
     NavigationStatus,
-    Odometry,
-    SensedObstaclesMsg,
     Time,
-    VelocityCommand,
 )
-from common.topics import Topics, local_planner_service
+from common.topics import Topics
 from services.simulator.core import FINAL_STATUSES, SimulatorCore, TickMessages
-from services.simulator.mailbox import Mailbox
+from services.simulator.robot_link import RobotLink
 from services.simulator.ticking import run_lockstep, run_realtime
 
 WAITING_LOG_PERIOD_S = 5.0
@@ -64,7 +60,6 @@ class SimulatorService:
         self.first_deadline_s: float = args.first_deadline_s
         self.shutdown = shutdown
         self.counters = counters
-        self.mailbox = Mailbox()
         self.core: SimulatorCore | None = None
         self.stats = {
             "missions": 0,
@@ -75,43 +70,13 @@ class SimulatorService:
         }
         self.answer_ms: list[float] = []
         """Lockstep: wall time from publishing each tick to having its answer."""
-        self.sensed_pub = Publisher(session, topics.sensed, SensedObstaclesMsg, counters=counters)
-        self.truth_pub = Publisher(session, topics.ground_truth, GroundTruth, counters=counters)
+        # The robot's keys: commands and statuses only from the session holding the local
+        # planner's token, goals from anyone (antnav goal, antnav up).
+        self.link = RobotLink(session, topics, counters)
+        self.mailbox = self.link.mailbox
         self.clock_pub = Publisher(session, topics.clock, ClockTick, counters=counters)
-        self.odom_pub = Publisher(session, topics.odom, Odometry, counters=counters)
-        self.outcome_pub = Publisher(session, topics.outcome, MissionOutcome, counters=counters)
-        self.goal_pub = Publisher(session, topics.goal, NavigationGoal, counters=counters)
         self._goal_ids = f"{secrets.token_hex(3)}"
         """Makes this process's scenario goal ids its own (a restarted simulator's differ)."""
-        # Commands and statuses only from the session holding the local planner's token.
-        self.planner_service = local_planner_service(topics.robot)
-        self.planners = TokenHolders(session, topics, self.planner_service, self.mailbox.on_holders)
-        self._subscribers: list[
-            TypedSubscriber[VelocityCommand]
-            | TypedSubscriber[NavigationStatus]
-            | TypedSubscriber[NavigationGoal]
-        ] = [
-            TypedSubscriber(
-                session,
-                topics.cmd_vel,
-                VelocityCommand,
-                self.mailbox.on_command,
-                counters=counters,
-                senders=self.planners,
-            ),
-            TypedSubscriber(
-                session,
-                topics.nav_status,
-                NavigationStatus,
-                self.mailbox.on_status,
-                counters=counters,
-                senders=self.planners,
-            ),
-            # Goals from anyone (antnav goal, antnav up): the local planner takes them too.
-            TypedSubscriber(
-                session, topics.goal, NavigationGoal, self.mailbox.on_goal, counters=counters
-            ),
-        ]
 
     def status_counters(self) -> dict[str, int]:
         core = self.core
@@ -120,12 +85,7 @@ class SimulatorService:
 
     def publish_tick(self, msgs: TickMessages) -> None:
         """Sensed, ground truth, clock, odometry: the protocol's order."""
-        with self.mailbox.changed:
-            self.mailbox.current_tick = msgs.odometry.tick
-        self.sensed_pub.publish(msgs.sensed)
-        self.truth_pub.publish(msgs.ground_truth)
-        self.clock_pub.publish(msgs.clock)
-        self.odom_pub.publish(msgs.odometry)
+        self.link.publish_tick(msgs, self.clock_pub)
 
     def wait_for_planner(self) -> bool:
         """Until the local planner's token exists; False on shutdown."""
@@ -137,7 +97,8 @@ class SimulatorService:
                     return True
             if time.monotonic() - last_log >= WAITING_LOG_PERIOD_S:
                 log.info(
-                    "waiting for the local planner (%s)", self.topics.alive(self.planner_service)
+                    "waiting for the local planner (%s)",
+                    self.topics.alive(self.link.planner_service),
                 )
                 last_log = time.monotonic()
         return False
@@ -259,9 +220,9 @@ class SimulatorService:
     def _finish(self, core: SimulatorCore) -> MissionOutcome:
         for status in self.mailbox.take_unrecorded():
             core.record_status(status)
-        self.truth_pub.publish(core.ground_truth())
+        self.link.truth_pub.publish(core.ground_truth())
         outcome = core.outcome()
-        self.outcome_pub.publish(outcome)
+        self.link.outcome_pub.publish(outcome)
         self.mailbox.end_active()
         return outcome
 
@@ -319,9 +280,9 @@ class SimulatorService:
                 self.wait(lambda: tick in mailbox.acknowledged, self.first_deadline_s)
                 if mailbox.pending_goal is not None:
                     return None  # someone else's goal came first: it replaces ours
-                self.goal_pub.publish(goal)
+                self.link.goal_pub.publish(goal)
             elif arrivals != mailbox.planner_arrivals:
-                self.goal_pub.publish(goal)  # a restarted local planner lost it
+                self.link.goal_pub.publish(goal)  # a restarted local planner lost it
 
             def ready_final_or_restarted(seen_arrivals: int = arrivals) -> bool:
                 return ready_or_final() or mailbox.planner_arrivals != seen_arrivals
@@ -350,17 +311,11 @@ class SimulatorService:
         goal = self.mailbox.active_goal
         if goal is not None:
             log.info("goal %s sent again: %s", goal.goal_id, why)
-            self.goal_pub.publish(goal)
+            self.link.goal_pub.publish(goal)
 
     def close(self) -> None:
-        self.planners.undeclare()
-        for subscriber in self._subscribers:
-            subscriber.undeclare()
-        for publisher in (
-            self.sensed_pub, self.truth_pub, self.clock_pub, self.odom_pub, self.outcome_pub,
-            self.goal_pub,
-        ):  # fmt: skip
-            publisher.undeclare()
+        self.link.close()
+        self.clock_pub.undeclare()
 
 
 __all__ = ["SimulatorService"]

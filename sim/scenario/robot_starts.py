@@ -21,7 +21,7 @@ from common.robot import MIN_RADIUS_M
 from common.topics import TopicError, Topics
 from sim.collision import footprint_hits_grid
 from sim.scenario.errors import MISSING, ScenarioError
-from sim.scenario.file_format import GoalSpec, Scenario, StartSpec
+from sim.scenario.file_format import Scenario, StartSpec
 from sim.scenario.limits import MAX_ROBOT_LIMIT
 
 
@@ -53,7 +53,7 @@ def validate_robots(scenario: Scenario, grid: OccupancyGrid, source: str) -> Non
         if any(spec.name == name for name, *_ in placed):
             raise ScenarioError(source, f"{prefix}.name", spec.name, "is already a robot's name")
         radius_m = scenario.robot.radius_m if spec.radius_m is None else spec.radius_m
-        _validate_radius(radius_m, f"{prefix}.radius_m", source)
+        validate_radius(radius_m, f"{prefix}.radius_m", source)
         x_m, y_m = validate_start(grid, spec.start, radius_m, f"{prefix}.start", source)
         for name, other_x, other_y, other_radius in placed:
             if math.hypot(x_m - other_x, y_m - other_y) <= radius_m + other_radius:
@@ -65,7 +65,7 @@ def validate_robots(scenario: Scenario, grid: OccupancyGrid, source: str) -> Non
                 )  # fmt: skip
         placed.append((spec.name, x_m, y_m, radius_m))
         if spec.goal is not None:
-            _validate_goal(grid, spec.goal, f"{prefix}.goal", source)
+            require_free_cell(grid, spec.goal.cell, f"{prefix}.goal.cell", source)
 
 
 def validate_start(
@@ -97,11 +97,8 @@ def validate_start(
     return x_m, y_m
 
 
-def _validate_goal(grid: OccupancyGrid, goal: GoalSpec, field: str, source: str) -> None:
-    require_free_cell(grid, goal.cell, f"{field}.cell", source)
-
-
-def _validate_radius(radius_m: float, field: str, source: str) -> None:
+def validate_radius(radius_m: float, field: str, source: str) -> None:
+    """A footprint radius: 0 (a point robot) or from MIN_RADIUS_M to MAX_ROBOT_LIMIT."""
     if radius_m > MAX_ROBOT_LIMIT:
         raise ScenarioError(source, field, radius_m, f"must be <= {MAX_ROBOT_LIMIT:g}")
     if 0.0 < radius_m < MIN_RADIUS_M:

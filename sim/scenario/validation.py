@@ -5,11 +5,16 @@ from __future__ import annotations
 
 from common.grid import OccupancyGrid
 from common.messages import MAX_COORDINATE_M, MAX_SPEED_MPS, MIN_CELL_SIZE_M
-from common.robot import MIN_RADIUS_M, RobotLimits
+from common.robot import RobotLimits
 from sim.scenario.errors import MISSING, ScenarioError
 from sim.scenario.file_format import Scenario
 from sim.scenario.limits import MAX_CONTROL_PERIOD_S, MAX_ROBOT_LIMIT, MAX_TICKS
-from sim.scenario.robot_starts import require_on_map, require_within, validate_robots
+from sim.scenario.robot_starts import (
+    require_on_map,
+    require_within,
+    validate_radius,
+    validate_robots,
+)
 from sim.scenario.static_map import scenario_grid
 
 
@@ -104,13 +109,7 @@ def _validate_robot(robot: RobotLimits, source: str) -> None:
             raise ScenarioError(source, f"robot.{name}", value, "must be >= 0")
         if value > MAX_ROBOT_LIMIT:
             raise ScenarioError(source, f"robot.{name}", value, f"must be <= {MAX_ROBOT_LIMIT:g}")
-    if 0.0 < robot.radius_m < MIN_RADIUS_M:
-        raise ScenarioError(
-            source,
-            "robot.radius_m",
-            robot.radius_m,
-            f"must be 0 (a point robot) or >= {MIN_RADIUS_M:g} m",
-        )
+    validate_radius(robot.radius_m, "robot.radius_m", source)
     if abs(robot.min_speed_mps) > MAX_ROBOT_LIMIT:
         raise ScenarioError(
             source,

@@ -13,7 +13,7 @@ import pytest
 from antnav.fleet_mission import run_fleet_in_process
 from antnav.mission import run_in_process
 from antnav.navigation import navigate_fleet
-from sim.scenario import SCENARIO_DIR, load_scenario, parse_scenario
+from sim.scenario import SCENARIO_DIR, load_scenario
 from sim.shipped import load_named_scenario
 
 REPO = Path(__file__).resolve().parents[2]
@@ -41,26 +41,7 @@ def test_four_robots_crossing_an_open_hall_all_arrive_without_touching() -> None
 
 
 def test_a_robot_without_a_goal_ends_at_once_and_stays_an_obstacle() -> None:
-    text = """
-name = "parked"
-time_limit_s = 60
-[map]
-inline = '''
-..........
-..........
-..........
-'''
-[robot]
-radius_m = 0.3
-[[robots]]
-name = "mover"
-start = { cell = [1, 0] }
-goal = { cell = [1, 9] }
-[[robots]]
-name = "parked"
-start = { cell = [1, 5] }
-"""
-    outcome = navigate_fleet(parse_scenario(text), "improved", 0)
+    outcome = navigate_fleet(load_scenario(FLEET_DIR / "fleet-parked-robot.toml"), "improved", 0)
     runs = dict(outcome.robots)
     assert runs["parked"].reason == "no goal given" and not runs["parked"].reached
     assert runs["parked"].trajectory_length_m == 0.0

@@ -16,16 +16,12 @@ from common.grid import Cell, OccupancyGrid
 from common.obstacles import MovingObstacleEstimate
 
 
-def resting_cells(
-    grid: OccupancyGrid, moving: Sequence[MovingObstacleEstimate], max_speed_mps: float
-) -> set[Cell]:
-    """The cells whose square meets the footprint of an obstacle no faster than
-    ``max_speed_mps`` (a disc of radius ``size_m``; a square of half side ``size_m``)."""
+def cells_under(grid: OccupancyGrid, obstacles: Sequence[MovingObstacleEstimate]) -> set[Cell]:
+    """The cells whose square meets an obstacle's footprint (a disc of radius ``size_m``;
+    a square of half side ``size_m``)."""
     cells: set[Cell] = set()
     half = grid.cell_size_m / 2.0
-    for obstacle in moving:
-        if math.hypot(obstacle.vx, obstacle.vy) > max_speed_mps:
-            continue
+    for obstacle in obstacles:
         reach = obstacle.size_m
         lo_r, lo_c = grid.xy_to_cell(obstacle.x - reach, obstacle.y + reach)
         hi_r, hi_c = grid.xy_to_cell(obstacle.x + reach, obstacle.y - reach)
