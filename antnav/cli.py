@@ -24,6 +24,7 @@ def build_parser() -> argparse.ArgumentParser:
         demo_command,
         dynamic_experiment,
         experiment_command,
+        fleet_experiment,
         goal_command,
         inspect_command,
         navigate_command,
@@ -43,6 +44,7 @@ def build_parser() -> argparse.ArgumentParser:
     dynamic_experiment.add_arguments(experiments)
     claims_experiment.add_arguments(experiments)
     ablation.add_arguments(experiments)
+    fleet_experiment.add_arguments(experiments)
     nav_parser = sub.add_parser(
         "navigate", help="run one dynamic scenario: global plan + DWA", allow_abbrev=False
     )
