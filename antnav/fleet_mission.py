@@ -81,7 +81,7 @@ def run_fleet_in_process(
     for spec in specs.values():
         settings = LocalPlannerSettings.from_scenario(
             scenario.for_robot(spec.name), variant, algorithm=algorithm, seed=seed,
-            robot=spec.name, standing_goal=False,
+            robot=spec.name, standing_goal=False, fleet=tuple(specs),
         )  # fmt: skip
         if config is not None:
             settings = replace(settings, planner_config=config)
@@ -115,9 +115,16 @@ def run_fleet_in_process(
     sim.set_initial_headings(headings)
     while ticks := sim.tick_messages():
         answers = {}
+        announced = []
         for name, tick in ticks.items():
             outputs = loops[name].publish_tick(tick)
             answers[name] = (outputs.command, outputs.status)
+            if outputs.local_plan is not None:
+                announced.append((name, outputs.local_plan))
+        for name, plan in announced:  # each robot hears the others' plans of this tick
+            for other, loop in loops.items():
+                if other != name:
+                    loop.core.on_peer_plan(name, plan)
         sim.apply(answers)
     robots = []
     for name, loop in loops.items():

@@ -37,7 +37,12 @@ class VelocityCommand(msgspec.Struct, frozen=True, forbid_unknown_fields=True, k
 
 class LocalPlan(msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_only=True):
     """The chosen DWA trajectory as ``[x_m, y_m, theta_rad]`` poses, and how many samples
-    were evaluated (``samples``) and survived the obstacle check (``admissible``)."""
+    were evaluated (``samples``) and survived the obstacle check (``admissible``).
+
+    The poses start at the robot's pose at ``stamp`` and are ``step_s`` apart (0: not
+    said; old recordings); ``radius_m`` is the robot's.  A fleet's robots predict each
+    other from these (issue 11, ``navigator.cooperation``).
+    """
 
     SCHEMA: ClassVar[str] = "antnav.LocalPlan"
     VERSION: ClassVar[int] = 1
@@ -47,6 +52,8 @@ class LocalPlan(msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_only
     poses: Annotated[list[tuple[Finite, Finite, Finite]], msgspec.Meta(max_length=MAX_POSES)]
     admissible: Count
     samples: Count
+    step_s: NonNegative = 0.0
+    radius_m: NonNegative = 0.0
 
     def __post_init__(self) -> None:
         for x, y, theta in self.poses:

@@ -31,10 +31,11 @@ class Plan(NamedTuple):
 
 
 def with_turn_back(moving: np.ndarray, horizon_s: float) -> np.ndarray:
-    """The packed obstacles plus each one turning back now, that prediction held ``horizon_s``."""
+    """The packed obstacles plus each sensed one (a row that holds from now on, not a leg
+    of an announced route) turning back now, that prediction held ``horizon_s``."""
     if horizon_s <= 0.0 or moving.shape[0] == 0:
         return moving
-    turned = moving.copy()
+    turned = moving[(moving[:, 7] == 0.0) & np.isinf(moving[:, 6])].copy()
     turned[:, 2:4] *= -1.0
     turned[:, 6] = np.minimum(turned[:, 6], horizon_s)
     return np.ascontiguousarray(np.vstack([moving, turned]))

@@ -41,6 +41,7 @@ from typing import Literal, NamedTuple
 
 from common.grid import Cell, OccupancyGrid
 from common.messages import (
+    LocalPlan,
     MapMsg,
     NavigationStatus,
     Odometry,
@@ -53,7 +54,8 @@ from common.messages import (
 )
 from common.obstacles import SensedObstacles
 from common.robot import CONTROL_PERIOD_S, Pose, RobotLimits
-from services.local_planner.config import DWAConfig, PlannerConfig
+from services.local_planner.behaviours.cooperation import PeerPlans
+from services.local_planner.config import DWAConfig, PlannerConfig, as_planner_config
 from services.local_planner.goals import WAITING_FOR_A_GOAL, Goal, GoalHandling, Phase
 from services.local_planner.navigator import NavCommand, Navigator
 from services.local_planner.plan_requests import (
@@ -94,6 +96,9 @@ class LocalPlannerSettings:
     """The robot's sensor range (caps the speed, see ``sensing_speed_limit_mps``)."""
     planner_config: PlannerConfig | None = None
     """The local planner's configuration (None: the preset of ``variant``)."""
+    fleet: tuple[str, ...] = ()
+    """The fleet's robot names, highest priority first (a fleet scenario's file order);
+    the announcements of these (but ``robot``) are predicted (``navigator.cooperation``)."""
 
     @classmethod
     def from_scenario(
@@ -105,9 +110,11 @@ class LocalPlannerSettings:
         seed: int | None = None,
         robot: str = "robot",
         standing_goal: bool = True,
+        fleet: tuple[str, ...] = (),
     ) -> LocalPlannerSettings:
         """The settings ``navigate(scenario, variant, seed)`` uses; with ``standing_goal``
-        False, without the scenario's goal (goals come from :meth:`LocalPlannerCore.on_goal`)."""
+        False, without the scenario's goal (goals come from :meth:`LocalPlannerCore.on_goal`).
+        ``fleet``: the robot names of the fleet ``scenario`` was taken from (``for_robot``)."""
         from services.local_planner.config.files import scenario_planner_config
         from sim.scenario import Scenario
 
@@ -125,6 +132,7 @@ class LocalPlannerSettings:
             robot=robot,
             detection_radius_m=scenario.detection_radius_m,
             planner_config=planner_config,
+            fleet=fleet or (tuple(s.name for s in scenario.fleet()) if scenario.is_fleet else ()),
         )
 
     def dwa_config(self) -> DWAConfig | PlannerConfig:
@@ -175,6 +183,9 @@ class LocalPlannerCore(GoalHandling, PlanRequests, TickReporting):
         self._pending: PlanRequest | None = None
         self._pending_kind: Literal["first", "replan"] | None = None
         self._replan_wanted = False
+        self._replan_around_resting = True
+        """Whether a replan blocks the cells under obstacles at rest (off for the next one
+        after such a replan found no path: they may move on)."""
         self._plan_id = ""
         self._last_tick: int | None = None
         self._final: NavigationStatus | None = None
@@ -202,6 +213,11 @@ class LocalPlannerCore(GoalHandling, PlanRequests, TickReporting):
         self.goals_repeated = 0
         self._goal_cell: Cell = (0, 0)
         self._end_code: ReasonCode = "stuck"
+        self._planner_config = as_planner_config(self._config)
+        self.peers = PeerPlans(
+            self._planner_config.navigator.cooperation, settings.robot,
+            settings.fleet, settings.limits.decel_mps2, settings.control_period_s,
+        )  # fmt: skip
 
     # --- inputs ------------------------------------------------------------------
 
@@ -218,6 +234,10 @@ class LocalPlannerCore(GoalHandling, PlanRequests, TickReporting):
         if len(self._sensed) > SENSED_TICKS_KEPT:
             for tick in sorted(self._sensed)[: len(self._sensed) - SENSED_TICKS_KEPT]:
                 del self._sensed[tick]
+
+    def on_peer_plan(self, robot: str, msg: LocalPlan) -> None:
+        """Another robot of the fleet announced its local trajectory."""
+        self.peers.on_plan(robot, msg)
 
     def has_sensed(self, tick: int) -> bool:
         """Whether the reading of ``tick`` has arrived."""
@@ -236,11 +256,13 @@ class LocalPlannerCore(GoalHandling, PlanRequests, TickReporting):
         self._pending = None
         self._pending_kind = None
         self._replan_wanted = False
+        self._replan_around_resting = True
         self._last_tick = None
         self._final = None
         self._permanent_failures = 0
         if not keep_sensed:
             self._sensed.clear()
+        self.peers.forget()
         self._clear_tick()
 
     # --- goals -------------------------------------------------------------------------
@@ -303,8 +325,17 @@ class LocalPlannerCore(GoalHandling, PlanRequests, TickReporting):
             self._command = self._velocity(msg, 0.0, 0.0)
             self.end_mission(f"the goal's time limit of {goal.time_limit_s:g} s passed", "timeout")
             return OdometryDecision(self._command, None)
+        peers = None
+        if self.peers.enabled:
+            now_s = msg.stamp.sec + msg.stamp.nsec * 1e-9
+            window = self._planner_config.window
+            reach_m = (  # what this robot and another can close in one window and a stop
+                2.0 * self.settings.limits.max_speed_mps * window.prediction_window_s
+                + self.settings.limits.radius_m + 1.0
+            )  # fmt: skip
+            peers = self.peers.predict(now_s, msg.tick, sensed.moving, (msg.x, msg.y, reach_m))
         began = self._clock()
-        nav = self.navigator.step(pose, time_s, sensed)
+        nav = self.navigator.step(pose, time_s, sensed, peers)
         self._compute_ms = 1000.0 * (self._clock() - began)
         self._nav = nav
         self._command = self._velocity(msg, nav.v_mps, nav.w_rps)
@@ -319,7 +350,7 @@ class LocalPlannerCore(GoalHandling, PlanRequests, TickReporting):
                 "replan",
                 start,
                 self.settings.seed + self.navigator.replans,
-                self.navigator.replan_blocked_cells(start),
+                self.navigator.replan_blocked_cells(start, self._replan_around_resting),
             )
         return OdometryDecision(self._command, request)
 

@@ -170,6 +170,7 @@ class DWAPlanner:
         path_nodes_xy: np.ndarray | None = None,
         max_speed_mps: float | None = None,
         goal_xy: tuple[float, float] | None = None,
+        predicted: np.ndarray | None = None,
     ) -> DWAResult:
         """The command (v, w) for the next control period.
 
@@ -179,7 +180,8 @@ class DWAPlanner:
         for δ_g (see the module docstring).  ``max_speed_mps`` drops the
         samples faster than it (never the window's slowest speed): 0 turns the
         robot toward the target while braking, then in place (the navigator's
-        rotate-in-place).
+        rotate-in-place).  ``predicted``: more moving-obstacle rows, packed (the fleet's
+        announced trajectories, see :mod:`.behaviours.cooperation`).
         """
         cfg = self.config
         window = dynamic_window(pose.v, pose.w, self.limits, cfg.window.control_period_s)  # 1.
@@ -188,7 +190,7 @@ class DWAPlanner:
             cfg.window.control_period_s,
         )  # fmt: skip
         step = self._step_context(
-            pose, known_blocked_grid, moving, target_xy, path_nodes_xy, goal_xy, v_mps
+            pose, known_blocked_grid, moving, target_xy, path_nodes_xy, goal_xy, v_mps, predicted
         )
         for critic in self._critics:
             critic.prepare(step)
@@ -208,13 +210,17 @@ class DWAPlanner:
         path_nodes_xy: np.ndarray | None,
         goal_xy: tuple[float, float] | None,
         v_mps: np.ndarray,
+        predicted: np.ndarray | None = None,
     ) -> StepContext:
         """The field, the moving obstacles that matter and the collision distance of this step."""
         cfg = self.config
         field = self.clearance_field(grid)
         window_s = cfg.window.prediction_window_s
+        packed = pack_moving(moving)
+        if predicted is not None and predicted.shape[0]:
+            packed = np.vstack([packed, predicted])
         packed = relevant_moving(
-            pack_moving(moving), pose.x, pose.y, float(np.abs(v_mps).max()) * window_s,
+            packed, pose.x, pose.y, float(np.abs(v_mps).max()) * window_s,
             window_s + cfg.collision.prediction_growth_horizon_s, field.horizon_m,
         )  # fmt: skip
         collision_m = self.collision_distance_m(pose_clearance_m(field, packed, pose.x, pose.y))

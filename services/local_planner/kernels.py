@@ -20,10 +20,12 @@ STRAIGHT_YAW_RATE_RPS = 1e-9
 
 MOVING_SHAPE_DISC = 0.0
 MOVING_SHAPE_SQUARE = 1.0
-MOVING_COLUMNS = 7
-"""Packed moving obstacles: one row per obstacle, columns x, y, vx, vy, shape code, size,
-and the time (s from now) up to which the prediction holds: inf for a sensed obstacle,
-finite for a hypothesis such as "it turns back now" (see ``DWAPlanner``)."""
+MOVING_COLUMNS = 8
+"""Packed moving obstacles: one row per obstacle (or piece of a predicted route), columns
+x, y, vx, vy, shape code, size, and the times (s from now) from and up to which the
+prediction holds (columns 7 and 6): 0 and inf for a sensed obstacle; finite for a
+hypothesis such as "it turns back now" (see ``DWAPlanner``) or for one leg of another
+robot's announced trajectory (its x, y are where that leg's line is at time 0)."""
 
 
 @njit(cache=True, inline="always")
@@ -90,8 +92,8 @@ def moving_clearance_m(
     best = below_m
     grow_s = t_s if t_s < growth_horizon_s else growth_horizon_s
     for i in range(moving.shape[0]):
-        if t_s > moving[i, 6]:
-            continue  # past the time its prediction holds
+        if t_s > moving[i, 6] or t_s < moving[i, 7]:
+            continue  # outside the times its prediction holds
         dx = x_m - (moving[i, 0] + moving[i, 2] * t_s)
         dy = y_m - (moving[i, 1] + moving[i, 3] * t_s)
         size = moving[i, 5]

@@ -40,6 +40,7 @@ from __future__ import annotations
 
 import itertools
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Literal
 
@@ -50,6 +51,7 @@ from common.grid import Cell, OccupancyGrid
 from common.obstacles import MovingObstacleEstimate, SensedObstacles
 from common.paths import prune_path
 from common.robot import Pose, RobotLimits
+from services.local_planner.behaviours.cooperation import PeerPrediction
 from services.local_planner.behaviours.footprint import (
     fit_footprint,
     fit_room_path,
@@ -279,8 +281,15 @@ class Navigator:
             )
         return False
 
-    def step(self, pose: Pose, time_s: float, sensed: SensedObstacles) -> NavCommand:
-        """Decide this period's command."""
+    def step(
+        self,
+        pose: Pose,
+        time_s: float,
+        sensed: SensedObstacles,
+        peers: PeerPrediction | None = None,
+    ) -> NavCommand:
+        """Decide this period's command; ``peers``: the fleet's announced trajectories
+        (behaviour ``cooperation``), whose robots it takes out of ``sensed.moving``."""
         goal_x, goal_y = self.goal_xy()
         to_goal_m = math.hypot(pose.x - goal_x, pose.y - goal_y)
         if to_goal_m <= self.tolerance_m or self._turning_at_goal:
@@ -301,12 +310,14 @@ class Navigator:
             return self._request_replan(pose, "path blocked by a newly sensed cell")
         if self.progress.no_progress(pose, time_s):
             return self._stalled(pose)
+        moving = sensed.moving if peers is None else peers.moving
+        predicted = None if peers is None or not peers.rows.shape[0] else peers.rows
         if self.recovery.active:
-            if sensed.moving:  # a moving obstacle near: the DWA's passive safety decides
+            if not self._all_at_rest(pose, moving, predicted):  # the DWA's passive safety decides
                 self.recovery.end()
             else:
                 field = self.planner.clearance_field(self.known_grid)
-                turn = self.recovery.command(pose, field, self.margin_m)
+                turn = self.recovery.command(pose, field, self.margin_m, sensed.moving)
                 if turn is not None:
                     return NavCommand(*turn, "recovering")
         self._tracker.update(pose.x, pose.y)
@@ -321,10 +332,11 @@ class Navigator:
         result = self.planner.compute_velocity_command(
             pose,
             self.known_grid,
-            sensed.moving,
+            moving,
             target_xy,
             self._path_tracker.nodes_ahead(),
             max_speed_mps=self.rotate_in_place.max_speed_mps(pose, target_xy, cap_mps),
+            predicted=predicted,
         )
         if not result.admissible:
             if self.progress.blocked_too_long(time_s):
@@ -362,9 +374,28 @@ class Navigator:
         self.recovery.start(self.escape_heading_rad(pose.x, pose.y))
         return self._request_replan(pose, "no progress")
 
+    def _all_at_rest(
+        self, pose: Pose, moving: Sequence[MovingObstacleEstimate], predicted: np.ndarray | None
+    ) -> bool:
+        """Whether every moving obstacle near (sensed, or a peer announcing a route from
+        within ``cooperation.near_m``) stands still: then a recovery may go on beside them
+        (a robot parked at its goal)."""
+        slow = self.config.navigator.resting_obstacles.max_speed_mps
+        if any(math.hypot(o.vx, o.vy) > slow for o in moving):
+            return False
+        if predicted is None:
+            return True
+        now = predicted[predicted[:, 7] == 0.0]
+        near_m = self.config.navigator.cooperation.near_m
+        near = np.hypot(now[:, 0] - pose.x, now[:, 1] - pose.y) <= near_m
+        return bool(np.all(np.hypot(now[near, 2], now[near, 3]) <= slow))
+
     def escape_heading_rad(self, x_m: float, y_m: float) -> float | None:
-        """Away from the nearest known obstacle (see :func:`.free_space.escape_heading_rad`)."""
-        return escape_heading_rad(self.planner.clearance_field(self.known_grid), x_m, y_m)
+        """Away from the nearest known obstacle or obstacle at rest (see
+        :func:`.free_space.escape_heading_rad`)."""
+        return escape_heading_rad(
+            self.planner.clearance_field(self.known_grid), x_m, y_m, resting=self._resting
+        )
 
     def _request_replan(self, pose: Pose, reason: str) -> NavCommand:
         if self.replans >= self.config.navigator.progress.max_replans:
@@ -380,10 +411,11 @@ class Navigator:
         w = math.copysign(max(0.0, abs(pose.w) - step_w), pose.w)
         return NavCommand(v, w, status, replan_reason=reason)
 
-    def replan_blocked_cells(self, start: Cell) -> list[Cell]:
-        """What a replan from ``start`` blocks beyond the map: the sensed cells and the
-        cells under obstacles at rest, never ``start`` or the goal's cell."""
-        return replan_blocked(self.sensed_cells, self.resting_cells(), (start, self.goal))
+    def replan_blocked_cells(self, start: Cell, resting: bool = True) -> list[Cell]:
+        """What a replan from ``start`` blocks beyond the map: the sensed cells and (with
+        ``resting``) the cells under obstacles at rest, never ``start`` or the goal's cell."""
+        under = self.resting_cells() if resting else set()
+        return replan_blocked(self.sensed_cells, under, (start, self.goal))
 
     def resting_cells(self) -> set[Cell]:
         """Cells under moving obstacles at rest in the latest reading (behaviour

@@ -69,6 +69,7 @@ class PlanRequests:
     _pending: PlanRequest | None
     _pending_kind: Literal["first", "replan"] | None
     _replan_wanted: bool
+    _replan_around_resting: bool
     _plan_id: str
     _first_odom: Odometry | None
     _odom: Odometry | None
@@ -190,6 +191,7 @@ class PlanRequests:
                     path, odom.tick * self.settings.control_period_s, self._pose(odom)
                 )
                 self._replan_wanted = False
+            self._replan_around_resting = True
             self._permanent_failures = 0
             return True
         self.plan_failures += 1
@@ -201,7 +203,17 @@ class PlanRequests:
         permanent = isinstance(reply, PlanError) and reply.code in PERMANENT_PLAN_ERRORS
         if permanent:
             self._permanent_failures += 1
-        if kind == "replan" and isinstance(reply, PlanError) and reply.code == "no_path":
+        if (
+            kind == "replan"
+            and isinstance(reply, PlanError)
+            and reply.code == "no_path"
+            and self._replan_around_resting
+            and set(map(tuple, pending.extra_blocked)) - self.navigator.sensed_cells
+        ):  # the obstacles at rest closed the way, but they may move: ask without them
+            self._replan_around_resting = False
+            self._replan_wanted = True
+            self._permanent_failures -= 1
+        elif kind == "replan" and isinstance(reply, PlanError) and reply.code == "no_path":
             self._status_override = ("stuck", NO_PATH_REASON)  # navigate ends here too
             self._end_code = "no_path"
             self.phase = "done"

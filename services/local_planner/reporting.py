@@ -155,12 +155,16 @@ class TickReporting:
         if dwa is None:
             return LocalPlan(stamp=stamp, tick=tick, poses=[], admissible=0, samples=0)
         poses = [(float(x), float(y), float(t)) for x, y, t in dwa.trajectory[:, :3]]
+        navigator = self.navigator
+        assert navigator is not None
         return LocalPlan(
             stamp=stamp,
             tick=tick,
             poses=poses,
             admissible=int(dwa.admissible_count),
             samples=int(dwa.samples_evaluated),
+            step_s=navigator.planner.config.window.rollout_step_s,
+            radius_m=navigator.limits.radius_m,
         )
 
     def _distance_to_goal(self, odom: Odometry) -> float:

@@ -86,12 +86,13 @@ RolloutFn = Callable[
 
 
 def pack_moving(moving: Sequence[MovingObstacleEstimate]) -> np.ndarray:
-    """Moving obstacles as a C-contiguous (n, 7) float array (see :data:`MOVING_COLUMNS`)."""
+    """Moving obstacles as a C-contiguous (n, 8) float array (see :data:`MOVING_COLUMNS`)."""
     packed = np.empty((len(moving), MOVING_COLUMNS), dtype=np.float64)
     for i, obstacle in enumerate(moving):
         shape = MOVING_SHAPE_DISC if obstacle.shape == "disc" else MOVING_SHAPE_SQUARE
         packed[i] = (
             obstacle.x, obstacle.y, obstacle.vx, obstacle.vy, shape, obstacle.size_m, math.inf,
+            0.0,
         )  # fmt: skip
     return packed
 

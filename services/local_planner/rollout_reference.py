@@ -44,8 +44,8 @@ def _moving_clearance_reference(
     x_m: float, y_m: float, t_s: float, moving: np.ndarray, growth_horizon_s: float = 0.0
 ) -> float:
     best = math.inf
-    for x, y, vx, vy, shape, size, until_s in moving.tolist():
-        if t_s > until_s:
+    for x, y, vx, vy, shape, size, until_s, from_s in moving.tolist():
+        if not from_s <= t_s <= until_s:
             continue
         dx = x_m - (x + vx * t_s)
         dy = y_m - (y + vy * t_s)

@@ -40,6 +40,7 @@ use: logged at most once a second per kind, never fatal).
 
 from __future__ import annotations
 
+import functools
 import logging
 import math
 import threading
@@ -67,7 +68,7 @@ from common.messages import (
     SensedObstaclesMsg,
     VelocityCommand,
 )
-from common.topics import Topics
+from common.topics import Topics, local_planner_service
 from services.local_planner.core import (
     LocalPlannerCore,
     LocalPlannerSettings,
@@ -213,6 +214,26 @@ class LocalPlannerService(PlanAsking):
                 counters=counters,
             ),
         ]
+
+        # The fleet's announced trajectories (navigator.cooperation), each only from the
+        # holder of that robot's local planner token; PeerPlans keeps two per robot.
+        self._peer_holders: list[TokenHolders] = []
+        if self.core.peers.enabled:
+            for peer in settings.fleet:
+                if peer == settings.robot:
+                    continue
+                holders = TokenHolders(session, topics, local_planner_service(peer))
+                self._peer_holders.append(holders)
+                self._subscribers.append(
+                    TypedSubscriber(
+                        session,
+                        Topics(topics.namespace, peer).local_plan,
+                        LocalPlan,
+                        functools.partial(self.core.on_peer_plan, peer),
+                        counters=counters,
+                        senders=holders,
+                    )
+                )
 
     def _on_clock(self, msg: ClockTick) -> None:
         self.clock_mode = msg.mode
@@ -420,7 +441,7 @@ class LocalPlannerService(PlanAsking):
             self.nav_pub.publish(outputs.status)
 
     def close(self) -> None:
-        for holders in (self.simulator, self.map_servers, self.planners):
+        for holders in (self.simulator, self.map_servers, self.planners, *self._peer_holders):
             holders.undeclare()
         for subscriber in self._subscribers:
             subscriber.undeclare()

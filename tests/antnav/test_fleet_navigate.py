@@ -40,6 +40,34 @@ def test_four_robots_crossing_an_open_hall_all_arrive_without_touching() -> None
     assert outcome.makespan_s == pytest.approx(max(t for t in times if t is not None))
 
 
+@pytest.mark.parametrize(
+    "name",
+    [
+        "fleet-circle-swap-4",
+        "fleet-circle-swap-8",
+        "fleet-corridor-head-on",
+        "fleet-doorway-both-ways",
+        "fleet-swap-corridor",
+    ],
+)
+def test_classic_multi_robot_cases_end_with_every_robot_home_and_nobody_touched(
+    name: str,
+) -> None:
+    outcome = navigate_fleet(load_scenario(FLEET_DIR / f"{name}.toml"), "improved", 0)
+    failed = {n: run.reason for n, run in outcome.robots if not run.reached}
+    assert outcome.reached == len(outcome.robots), failed
+    assert outcome.robot_collisions == outcome.obstacle_collisions == 0
+
+
+def test_the_cooperative_fleet_is_deterministic_and_announces_its_trajectories() -> None:
+    scenario = load_scenario(FLEET_DIR / "fleet-circle-swap-4.toml")
+    first = run_fleet_in_process(scenario, "improved", 0, wire=False)
+    again = run_fleet_in_process(scenario, "improved", 0, wire=False)
+    assert [r.trajectory for r in first.robots] == [r.trajectory for r in again.robots]
+    plans = [m for key, m in first.messages if key.endswith("/r0/local_plan")]
+    assert plans and all(p.step_s == 0.1 and p.radius_m == 0.2 for p in plans if p.poses)
+
+
 def test_a_robot_without_a_goal_ends_at_once_and_stays_an_obstacle() -> None:
     outcome = navigate_fleet(load_scenario(FLEET_DIR / "fleet-parked-robot.toml"), "improved", 0)
     runs = dict(outcome.robots)

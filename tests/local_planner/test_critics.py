@@ -100,7 +100,7 @@ def test_each_critic_plugin_scores_its_term_on_the_batch_after_prepare() -> None
         build_critics,
         moving_way_critic,
     )
-    from services.local_planner.rollout import Rollout, pack_moving
+    from services.local_planner.rollout import MOVING_COLUMNS, Rollout, pack_moving
 
     rolled = Rollout(
         end_x_m=np.array([1.0, 2.0, 9.0, 3.0]),
@@ -117,7 +117,7 @@ def test_each_critic_plugin_scores_its_term_on_the_batch_after_prepare() -> None
     step = StepContext(
         pose=Pose(0.0, 0.0, 0.0),
         field=None,  # type: ignore[arg-type]  # no critic reads the map
-        moving=np.empty((0, 7)),
+        moving=np.empty((0, MOVING_COLUMNS)),
         collision_distance_m=0.1,
         target_xy=(5.0, 1.0),
         target_distance_xy=(5.0, 1.0),

@@ -3,11 +3,13 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 
+from common.obstacles import MovingObstacleEstimate
 from common.robot import Pose, RobotLimits
 from services.local_planner.config import RecoveryConfig
 from services.local_planner.distance_field import ClearanceField
-from services.local_planner.free_space import segment_has_room
+from services.local_planner.free_space import resting_clearance_m, segment_has_room
 from services.local_planner.rollout import field_clearance_m
 
 
@@ -49,9 +51,14 @@ class Recovery:
         self.heading_rad = self.from_xy = None
 
     def command(
-        self, pose: Pose, field: ClearanceField, margin_m: float
+        self,
+        pose: Pose,
+        field: ClearanceField,
+        margin_m: float,
+        resting: Sequence[MovingObstacleEstimate] = (),
     ) -> tuple[float, float] | None:
-        """This period's (v, w), or None when the recovery is over (it then ends)."""
+        """This period's (v, w), or None when the recovery is over (it then ends);
+        ``resting``: moving obstacles at rest, kept clear like the map."""
         heading = self.heading_rad
         assert heading is not None
         limits, dt = self.limits, self.control_period_s
@@ -67,11 +74,16 @@ class Recovery:
                 return (max(0.0, pose.v - limits.decel_mps2 * dt), w)
             self.from_xy = (pose.x, pose.y)
         left_m = self.distance_m - math.dist((pose.x, pose.y), self.from_xy)
-        here_m = field_clearance_m(field, pose.x, pose.y)
+        here_m = min(
+            field_clearance_m(field, pose.x, pose.y),
+            resting_clearance_m(resting, pose.x, pose.y),
+        )
         margin_m = min(margin_m, here_m - 1e-3)
         end_x = pose.x + max(left_m, 0.0) * math.cos(heading)
         end_y = pose.y + max(left_m, 0.0) * math.sin(heading)
-        if left_m <= 0.0 or not segment_has_room(field, pose.x, pose.y, end_x, end_y, margin_m):
+        if left_m <= 0.0 or not segment_has_room(
+            field, pose.x, pose.y, end_x, end_y, margin_m, resting=resting
+        ):
             self.end()
             return None
         # as fast as still stops within what is left of the back-off

@@ -215,6 +215,54 @@ class RestingObstaclesConfig(Section, frozen=True):
     ] = 0.05
 
 
+class CooperationConfig(Section, frozen=True):
+    """Addition (fleets): predict the other robots from the trajectories they announce."""
+
+    enabled: Annotated[
+        bool,
+        doc(
+            """Addition: every robot publishes its chosen local trajectory (LocalPlan);
+            with this on, a robot's DWA predicts another robot along its latest announced
+            trajectory while it is fresh (also beyond the sensor's range), and from
+            constant velocity otherwise; off, the others are anonymous moving discs."""
+        ),
+    ] = True
+    fresh_s: Annotated[
+        float,
+        Positive,
+        doc("An announced trajectory older than this (simulated s) is not used."),
+    ] = 0.5
+    priority_margin_m: Annotated[
+        float,
+        NonNegative,
+        doc(
+            """Right of way: a robot keeps this much more distance from a robot of higher
+            priority (earlier in the fleet's file) than the clearance critic asks."""
+        ),
+    ] = 0.1
+    match_slack_m: Annotated[
+        float,
+        NonNegative,
+        doc(
+            """A sensed disc within this (plus the robot's radius) of where a robot's
+            announcement puts it now is that robot (predicted from its announcement)."""
+        ),
+    ] = 0.3
+    brake_legs: Annotated[
+        int,
+        Meta(ge=1),
+        doc("Straight legs of the 'it brakes now' prediction of a robot before it stands."),
+    ] = 4
+    near_m: Annotated[
+        float,
+        Positive,
+        doc(
+            """A recovery (turn and back off) goes on beside robots that stand; one
+            announcing motion from within this ends it (the DWA decides then)."""
+        ),
+    ] = 3.0
+
+
 class NavigatorConfig(Section, frozen=True):
     """The decision loop around the DWA and its behaviours."""
 
@@ -244,3 +292,4 @@ class NavigatorConfig(Section, frozen=True):
     footprint_fitting: FootprintFittingConfig = FootprintFittingConfig()
     subgoal_room: SubgoalRoomConfig = SubgoalRoomConfig()
     resting_obstacles: RestingObstaclesConfig = RestingObstaclesConfig()
+    cooperation: CooperationConfig = CooperationConfig()

@@ -62,6 +62,7 @@ _ADDITIONS: dict[str, tuple[str, ...]] = {
     "room_path": ("navigator", "footprint_fitting", "room_path"),
     "subgoal_room": ("navigator", "subgoal_room", "enabled"),
     "resting_obstacles": ("navigator", "resting_obstacles", "enabled"),
+    "cooperation": ("navigator", "cooperation", "enabled"),
 }
 """Every behaviour beyond the paper → the field that switches it (False or 0 is off)."""
 

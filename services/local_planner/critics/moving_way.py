@@ -61,6 +61,7 @@ class MovingWayCritic(ScoringCritic):
 
     def score(self, batch: TrajectoryBatch) -> np.ndarray | None:
         moving = self.context().moving
+        moving = moving[moving[:, 7] == 0.0]  # a route's later legs are not a way from now
         if moving.shape[0] == 0:
             return None
         return moving_way_critic(

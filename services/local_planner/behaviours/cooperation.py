@@ -1,0 +1,239 @@
+"""Addition (fleets, issue 11): predict the other robots from the trajectories they announce.
+
+Every robot publishes its chosen local trajectory (a :class:`~common.messages.LocalPlan`:
+the poses of the DWA's winning sample, ``step_s`` apart, from the pose of its tick).
+:class:`PeerPlans` keeps each fleet member's latest one; :meth:`PeerPlans.predict` turns
+the fresh ones into packed moving-obstacle rows (see
+:data:`~services.local_planner.kernels.MOVING_COLUMNS`) for the DWA:
+
+* the announced route, leg by leg from now (a leg holds from its first pose's time to
+  the next one's), then on at the last leg's velocity;
+* the announced route braked now: the robot may stop at any moment (its own passive
+  safety, a fallback, an obstacle it sees and we do not), so it is also predicted
+  slowing along its route at the fleet's deceleration (our own, the fleet is assumed
+  alike) and standing where it stops.  This is what keeps a robot from running into
+  the back of one that brakes ahead of it, which constant-velocity prediction cannot;
+* right of way: a robot of higher priority (earlier in the fleet's file) is grown by
+  ``priority_margin_m``, so where two robots would keep the same distance from each
+  other the lower one keeps more, and gives way.
+
+A sensed disc at an announced robot's predicted position is that robot (its
+constant-velocity row is replaced by the prediction); a fresh announcement of a robot
+beyond the sensor's range is predicted all the same.  Only plans of earlier ticks are
+used, so a lockstep run is the same whichever robot answered a tick first.
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from common.messages import LocalPlan
+from common.obstacles import MovingObstacleEstimate
+from services.local_planner.config.navigator_sections import CooperationConfig
+from services.local_planner.kernels import MOVING_COLUMNS, MOVING_SHAPE_DISC
+
+
+@dataclass(frozen=True)
+class PeerPlan:
+    """One peer's announcement as received: poses (n, 3), ``step_s`` apart from ``stamp_s``."""
+
+    name: str
+    priority: int
+    tick: int
+    stamp_s: float
+    poses: np.ndarray
+    step_s: float
+    radius_m: float
+
+
+@dataclass(frozen=True)
+class PeerPrediction:
+    """What :meth:`PeerPlans.predict` gives the DWA for one step."""
+
+    moving: list[MovingObstacleEstimate]
+    """The sensed moving obstacles that are not an announced peer."""
+    rows: np.ndarray
+    """Packed rows (n, MOVING_COLUMNS) predicting the announced peers."""
+    peers: tuple[str, ...]
+    """The peers predicted from their announcement."""
+
+
+def _leg_rows(
+    times_s: np.ndarray, xy: np.ndarray, size_m: float, hold_last: bool
+) -> list[list[float]]:
+    """Rows for the polyline ``xy`` (n, 2) passed at ``times_s``: leg i holds from
+    ``times_s[i]`` to ``times_s[i + 1]``; after the last point it goes on at the last leg's
+    velocity (``hold_last`` False) or stands there (True)."""
+    rows: list[list[float]] = []
+    for i in range(len(times_s) - 1):
+        t0, t1 = float(times_s[i]), float(times_s[i + 1])
+        if t1 <= t0:
+            continue
+        vx = (xy[i + 1, 0] - xy[i, 0]) / (t1 - t0)
+        vy = (xy[i + 1, 1] - xy[i, 1]) / (t1 - t0)
+        rows.append(
+            [xy[i, 0] - vx * t0, xy[i, 1] - vy * t0, vx, vy, MOVING_SHAPE_DISC, size_m, t1,
+             max(t0, 0.0)]
+        )  # fmt: skip
+    last_t = max(float(times_s[-1]), 0.0)
+    if hold_last or not rows:
+        rows.append([xy[-1, 0], xy[-1, 1], 0.0, 0.0, MOVING_SHAPE_DISC, size_m, math.inf, last_t])
+    else:
+        vx, vy = rows[-1][2], rows[-1][3]
+        rows.append(
+            [xy[-1, 0] - vx * last_t, xy[-1, 1] - vy * last_t, vx, vy, MOVING_SHAPE_DISC,
+             size_m, math.inf, last_t]
+        )  # fmt: skip
+    return rows
+
+
+def _along(xy: np.ndarray, distances_m: np.ndarray) -> np.ndarray:
+    """The points at ``distances_m`` along the polyline ``xy`` (clamped to its ends)."""
+    seg = np.hypot(np.diff(xy[:, 0]), np.diff(xy[:, 1]))
+    cum = np.concatenate([[0.0], np.cumsum(seg)])
+    if cum[-1] <= 0.0:
+        return np.repeat(xy[:1], len(distances_m), axis=0)
+    d = np.clip(distances_m, 0.0, cum[-1])
+    return np.column_stack([np.interp(d, cum, xy[:, 0]), np.interp(d, cum, xy[:, 1])])
+
+
+def announced_rows(
+    plan: PeerPlan, now_s: float, size_m: float, decel_mps2: float, brake_legs: int = 4
+) -> np.ndarray:
+    """The rows predicting ``plan``'s robot from ``now_s``: its route, and its route braked
+    now (``brake_legs`` legs, then standing)."""
+    times = plan.stamp_s + plan.step_s * np.arange(len(plan.poses)) - now_s
+    xy = plan.poses[:, :2]
+    ahead = times > 0.0
+    if not ahead.any():  # the whole announcement is past: where it ended, at rest
+        return np.array(_leg_rows(np.zeros(1), xy[-1:], size_m, True))
+    first = int(np.argmax(ahead))
+    start = _along(xy, np.array([0.0]))[0] if first == 0 else None
+    if first > 0:  # where it is now, between two announced poses
+        t0, t1 = times[first - 1], times[first]
+        f = -t0 / (t1 - t0)
+        start = xy[first - 1] + f * (xy[first] - xy[first - 1])
+    assert start is not None
+    route_xy = np.vstack([start, xy[first:]])
+    route_t = np.concatenate([[0.0], times[first:]])
+    rows = _leg_rows(route_t, route_xy, size_m, False)
+    speed = float(
+        np.hypot(*(route_xy[1] - route_xy[0])) / route_t[1]
+        if len(route_t) > 1 and route_t[1] > 0
+        else 0.0
+    )
+    if speed > 1e-6 and decel_mps2 > 0.0:
+        stop_s = speed / decel_mps2
+        brake_t = np.linspace(0.0, stop_s, brake_legs + 1)
+        brake_d = speed * brake_t - 0.5 * decel_mps2 * brake_t**2
+        rows += _leg_rows(brake_t, _along(route_xy, brake_d), size_m, True)
+    return np.array(rows, dtype=np.float64).reshape(-1, MOVING_COLUMNS)
+
+
+class PeerPlans:
+    """The fleet's latest announced trajectories, as this robot has received them."""
+
+    def __init__(
+        self,
+        config: CooperationConfig,
+        robot: str,
+        fleet: Sequence[str],
+        decel_mps2: float,
+        control_period_s: float,
+    ) -> None:
+        self.config = config
+        self.robot = robot
+        self._priority = {name: i for i, name in enumerate(fleet)}
+        self._own_priority = self._priority.get(robot, len(self._priority))
+        self._decel_mps2 = decel_mps2
+        self._period_s = control_period_s
+        self._plans: dict[str, list[PeerPlan]] = {}
+        self._lock = threading.Lock()  # the service hands plans in on Zenoh threads
+        self.received = 0
+        self.ignored = 0
+        """Announcements of robots not in the fleet, of this robot itself, or empty."""
+
+    @property
+    def enabled(self) -> bool:
+        return self.config.enabled and len(self._priority) > 1
+
+    def on_plan(self, name: str, msg: LocalPlan) -> None:
+        """Keep ``name``'s announcement (and the one before it: see :meth:`predict`)."""
+        if name == self.robot or name not in self._priority or not msg.poses:
+            with self._lock:
+                self.ignored += 1
+            return
+        plan = PeerPlan(
+            name=name,
+            priority=self._priority[name],
+            tick=msg.tick,
+            stamp_s=msg.stamp.sec + msg.stamp.nsec * 1e-9,
+            poses=np.array(msg.poses, dtype=np.float64).reshape(-1, 3),
+            step_s=msg.step_s if msg.step_s > 0.0 else self._period_s,
+            radius_m=msg.radius_m,
+        )
+        with self._lock:
+            self.received += 1
+            kept = [p for p in self._plans.get(name, []) if p.tick != msg.tick] + [plan]
+            self._plans[name] = sorted(kept, key=lambda p: p.tick)[-2:]
+
+    def forget(self) -> None:
+        """Drop every announcement (a new world began)."""
+        with self._lock:
+            self._plans.clear()
+
+    def latest_before(self, name: str, tick: int) -> PeerPlan | None:
+        """``name``'s newest announcement of a tick before ``tick``."""
+        with self._lock:
+            earlier = [p for p in self._plans.get(name, []) if p.tick < tick]
+        return earlier[-1] if earlier else None
+
+    def predict(
+        self,
+        now_s: float,
+        tick: int,
+        sensed: Sequence[MovingObstacleEstimate],
+        near: tuple[float, float, float] | None = None,
+    ) -> PeerPrediction:
+        """The prediction of every peer with a fresh announcement; see the module docstring.
+
+        ``near`` (x, y, reach): only peers whose announced route comes within ``reach`` of
+        (x, y) (the others cannot meet this robot's trajectories: not worth their rows).
+        """
+        moving = list(sensed)
+        if not self.enabled:
+            return PeerPrediction(moving, np.empty((0, MOVING_COLUMNS)), ())
+        blocks: list[np.ndarray] = []
+        names: list[str] = []
+        with self._lock:
+            peers = sorted(self._plans, key=self._priority.__getitem__)
+        for name in peers:
+            plan = self.latest_before(name, tick)
+            if plan is None or now_s - plan.stamp_s > self.config.fresh_s:
+                continue
+            if near is not None:
+                gap = np.hypot(plan.poses[:, 0] - near[0], plan.poses[:, 1] - near[1])
+                if float(gap.min()) > near[2] + plan.radius_m:
+                    continue
+            size = plan.radius_m
+            if plan.priority < self._own_priority:
+                size += self.config.priority_margin_m
+            rows = announced_rows(plan, now_s, size, self._decel_mps2, self.config.brake_legs)
+            here_x, here_y = rows[0, 0], rows[0, 1]  # the first row holds from now
+            reach = plan.radius_m + self.config.match_slack_m
+            moving = [
+                o for o in moving
+                if not (o.shape == "disc" and math.hypot(o.x - here_x, o.y - here_y) <= reach)
+            ]  # fmt: skip
+            blocks.append(rows)
+            names.append(name)
+        rows = np.vstack(blocks) if blocks else np.empty((0, MOVING_COLUMNS))
+        return PeerPrediction(moving, np.ascontiguousarray(rows), tuple(names))
+
+
+__all__ = ["PeerPlan", "PeerPlans", "PeerPrediction", "announced_rows"]

@@ -1,0 +1,120 @@
+"""Cooperation (issue 11 item 4): robots predict each other from their announced trajectories."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from common.messages import LocalPlan, Time
+from common.obstacles import MovingObstacleEstimate
+from services.local_planner.behaviours.cooperation import PeerPlan, PeerPlans, announced_rows
+from services.local_planner.config import PlannerConfig
+from services.local_planner.config.navigator_sections import CooperationConfig
+from services.local_planner.kernels import moving_clearance_m
+from services.local_planner.rollout import MOVING_COLUMNS
+from services.local_planner.rollout_reference import _moving_clearance_reference
+
+STEP_S = 0.1
+
+
+def straight_plan(tick: int, x0: float, v: float, n: int = 31, radius: float = 0.2) -> LocalPlan:
+    """Poses of a robot driving +x at ``v`` from (x0, 5), stamped at tick ``tick``."""
+    stamp = Time(sec=tick // 10, nsec=(tick % 10) * 100_000_000)
+    poses = [(x0 + v * STEP_S * k, 5.0, 0.0) for k in range(n)]
+    return LocalPlan(stamp=stamp, tick=tick, poses=poses, admissible=1, samples=1,
+                     step_s=STEP_S, radius_m=radius)  # fmt: skip
+
+
+def peer(msg: LocalPlan, priority: int = 0) -> PeerPlan:
+    return PeerPlan("a", priority, msg.tick, msg.stamp.sec + msg.stamp.nsec * 1e-9,
+                    np.array(msg.poses), msg.step_s, msg.radius_m)  # fmt: skip
+
+
+def clearance(rows: np.ndarray, x: float, y: float, t: float) -> float:
+    return float(moving_clearance_m(x, y, t, np.ascontiguousarray(rows)))
+
+
+def test_a_leg_holds_only_between_its_times_in_the_kernel_and_its_reference() -> None:
+    # A disc of 0.2 m at (0, 0) moving +x at 1 m/s, predicted only for t in [1, 2].
+    row = np.array([[0.0, 0.0, 1.0, 0.0, 0.0, 0.2, 2.0, 1.0]])
+    assert row.shape[1] == MOVING_COLUMNS
+    for t, expected in ((0.5, math.inf), (1.5, 0.0), (2.5, math.inf)):
+        assert clearance(row, 1.5, 0.0, t) == expected
+        assert _moving_clearance_reference(1.5, 0.0, t, row) == expected
+    assert clearance(row, 1.5, 1.0, 1.5) == pytest.approx(0.8)
+    assert _moving_clearance_reference(1.5, 1.0, 1.5, row) == pytest.approx(0.8)
+
+
+def test_the_announced_route_is_where_the_robot_said_it_would_be_when_it_said() -> None:
+    plan = peer(straight_plan(tick=10, x0=2.0, v=0.5))  # stamped 1.0 s
+    rows = announced_rows(plan, now_s=1.1, size_m=0.2, decel_mps2=0.0)  # no braking rows
+    for k in (1, 5, 17, 30):  # pose k is at 1.0 + 0.1 k s, i.e. 0.1 (k - 1) s from now
+        x = 2.0 + 0.05 * k
+        assert clearance(rows, x, 5.0, 0.1 * (k - 1)) == 0.0
+        assert clearance(rows, x, 5.0 + 0.5, 0.1 * (k - 1)) == pytest.approx(0.3)
+    # Past the announcement it goes on at its last velocity.
+    assert clearance(rows, 2.0 + 0.05 * 30 + 0.5, 5.0, 0.1 * 29 + 1.0) == pytest.approx(0.0)
+
+
+def test_a_robot_that_may_brake_now_is_also_predicted_standing_where_it_would_stop() -> None:
+    plan = peer(straight_plan(tick=0, x0=0.0, v=1.0))
+    rows = announced_rows(plan, now_s=0.0, size_m=0.2, decel_mps2=0.5)
+    stop_x = 1.0**2 / (2 * 0.5)  # 1 m
+    # Long after it would have stopped it is still there (standing), besides its route.
+    assert clearance(rows, stop_x, 5.0, 10.0) == 0.0
+    assert clearance(rows, stop_x + 0.5, 5.0, 10.0) == pytest.approx(0.3)
+    # Half-way through braking (1 s): 0.75 m along, within a leg's chord.
+    assert clearance(rows, 0.75, 5.0, 1.0) <= 0.01
+
+
+def test_only_fresh_announcements_of_earlier_ticks_of_fleet_members_are_used() -> None:
+    peers = PeerPlans(CooperationConfig(), "b", ("a", "b"), 0.5, STEP_S)
+    peers.on_plan("a", straight_plan(tick=10, x0=0.0, v=0.5))
+    peers.on_plan("a", straight_plan(tick=11, x0=0.05, v=0.5))
+    peers.on_plan("stranger", straight_plan(tick=10, x0=0.0, v=0.5))
+    peers.on_plan("b", straight_plan(tick=10, x0=0.0, v=0.5))  # its own echo
+    assert peers.ignored == 2 and peers.received == 2
+    plan = peers.latest_before("a", 11)
+    assert plan is not None and plan.tick == 10  # the plan of tick 11 is not used at tick 11
+    assert peers.predict(1.1, 11, []).peers == ("a",)
+    assert peers.predict(5.0, 50, []).peers == ()  # 3.9 s old: stale
+    peers.forget()
+    assert peers.predict(1.1, 11, []).peers == ()
+
+
+def test_a_sensed_disc_where_an_announced_robot_is_becomes_that_robot() -> None:
+    peers = PeerPlans(CooperationConfig(), "b", ("a", "b"), 0.5, STEP_S)
+    peers.on_plan("a", straight_plan(tick=10, x0=2.0, v=0.5))
+    there = MovingObstacleEstimate(7, 2.05, 5.0, 0.5, 0.0, "disc", 0.2)
+    elsewhere = MovingObstacleEstimate(8, 9.0, 1.0, 0.0, 0.0, "disc", 0.2)
+    prediction = peers.predict(1.1, 11, [there, elsewhere])
+    assert prediction.moving == [elsewhere]
+    assert prediction.rows.shape[1] == MOVING_COLUMNS and prediction.rows.shape[0] > 30
+
+
+def test_a_robot_keeps_more_distance_from_one_of_higher_priority_only() -> None:
+    config = CooperationConfig(priority_margin_m=0.25)
+    low = PeerPlans(config, "b", ("a", "b"), 0.5, STEP_S)  # a before b: a has right of way
+    high = PeerPlans(config, "a", ("a", "b"), 0.5, STEP_S)
+    low.on_plan("a", straight_plan(tick=10, x0=2.0, v=0.0))
+    high.on_plan("b", straight_plan(tick=10, x0=2.0, v=0.0))
+    seen_by_low = low.predict(1.1, 11, []).rows
+    seen_by_high = high.predict(1.1, 11, []).rows
+    assert clearance(seen_by_low, 3.0, 5.0, 0.0) == pytest.approx(1.0 - 0.2 - 0.25)
+    assert clearance(seen_by_high, 3.0, 5.0, 0.0) == pytest.approx(1.0 - 0.2)
+
+
+def test_far_peers_and_a_switched_off_cooperation_give_no_rows() -> None:
+    peers = PeerPlans(CooperationConfig(), "b", ("a", "b"), 0.5, STEP_S)
+    peers.on_plan("a", straight_plan(tick=10, x0=2.0, v=0.5))
+    assert peers.predict(1.1, 11, [], near=(50.0, 50.0, 8.0)).peers == ()
+    assert peers.predict(1.1, 11, [], near=(2.0, 6.0, 8.0)).peers == ("a",)
+    off = PeerPlans(CooperationConfig(enabled=False), "b", ("a", "b"), 0.5, STEP_S)
+    off.on_plan("a", straight_plan(tick=10, x0=2.0, v=0.5))
+    sensed = [MovingObstacleEstimate(7, 2.05, 5.0, 0.5, 0.0, "disc", 0.2)]
+    prediction = off.predict(1.1, 11, sensed)
+    assert prediction.moving == sensed and prediction.rows.shape == (0, MOVING_COLUMNS)
+    assert not PeerPlans(CooperationConfig(), "a", ("a",), 0.5, STEP_S).enabled
+    assert PlannerConfig.improved().without("cooperation").navigator.cooperation.enabled is False
