@@ -40,7 +40,6 @@ from __future__ import annotations
 
 import itertools
 import math
-from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Literal
 
@@ -70,6 +69,7 @@ from services.local_planner.behaviours.speed_caps import (
     sensing_speed_limit_mps,
 )
 from services.local_planner.behaviours.subgoal_room import SubgoalRoom
+from services.local_planner.behaviours.yielding import Yielding, all_at_rest
 from services.local_planner.config import DWAConfig, PlannerConfig, as_planner_config
 from services.local_planner.dwa import DWAPlanner, DWAResult
 from services.local_planner.free_space import escape_heading_rad, segment_has_room
@@ -140,6 +140,8 @@ class Navigator:
         self.known_grid = self.static_grid
         self.progress = ProgressMonitor(nav.progress)
         self.recovery = Recovery(nav.recovery, self.limits, self.config.window.control_period_s)
+        self.yielding = Yielding(nav.cooperation)
+        self._peers: PeerPrediction | None = None
         self.rotate_in_place = RotateInPlace(nav.rotate_in_place)
         if self.goal_theta_rad is not None:
             self._goal_turn = GoalTurn(
@@ -308,12 +310,16 @@ class Navigator:
             return self._brake(pose, "replanning", None)
         if path_blocked:
             return self._request_replan(pose, "path blocked by a newly sensed cell")
+        self._peers = peers
+        self.yielding.remember(pose)
         if self.progress.no_progress(pose, time_s):
-            return self._stalled(pose)
+            return self._stalled(pose, time_s)
         moving = sensed.moving if peers is None else peers.moving
         predicted = None if peers is None or not peers.rows.shape[0] else peers.rows
         if self.recovery.active:
-            if not self._all_at_rest(pose, moving, predicted):  # the DWA's passive safety decides
+            slow_mps = self.config.navigator.resting_obstacles.max_speed_mps
+            near_m = self.config.navigator.cooperation.near_m
+            if not all_at_rest(pose, moving, predicted, slow_mps, near_m):  # the DWA decides
                 self.recovery.end()
             else:
                 field = self.planner.clearance_field(self.known_grid)
@@ -325,6 +331,10 @@ class Navigator:
         self._path_tracker.update(pose.x, pose.y)
         field = self.planner.clearance_field(self.known_grid)
         target_xy = visible_target(self._tracker, field, pose, self.margin_m)
+        nodes_ahead: np.ndarray | None = self._path_tracker.nodes_ahead()
+        yield_xy = self.yielding.target(pose, time_s, self.tolerance_m)
+        if yield_xy is not None:  # giving way (behaviours.yielding): back, not along the path
+            target_xy, nodes_ahead = yield_xy, None
         cap_mps = self.speed_caps.cap_mps
         if self._goal_turn is not None:  # a goal heading: slow down to stop at the goal point
             approach_mps = approach_speed_mps(to_goal_m, self.limits)
@@ -334,7 +344,7 @@ class Navigator:
             self.known_grid,
             moving,
             target_xy,
-            self._path_tracker.nodes_ahead(),
+            nodes_ahead,
             max_speed_mps=self.rotate_in_place.max_speed_mps(pose, target_xy, cap_mps),
             predicted=predicted,
         )
@@ -361,8 +371,9 @@ class Navigator:
             return NavCommand(0.0, 0.0, "reached")
         return NavCommand(*turn, "following")
 
-    def _stalled(self, pose: Pose) -> NavCommand:
-        """No progress: replan and (recovery) turn away from the obstacle, or give up as stuck."""
+    def _stalled(self, pose: Pose, time_s: float) -> NavCommand:
+        """No progress: replan and (recovery) turn away from the obstacle, or give way to a
+        robot of higher priority (yielding), or give up as stuck."""
         if self.progress.stalled_out(pose):
             return NavCommand(
                 0.0, 0.0, "stuck",
@@ -371,24 +382,10 @@ class Navigator:
                     f"{self.progress.stalls - 1} replans and recovery turns"
                 ),
             )  # fmt: skip
+        if self.yielding.start(pose, time_s, self._peers):
+            return self._request_replan(pose, "no progress: giving way")
         self.recovery.start(self.escape_heading_rad(pose.x, pose.y))
         return self._request_replan(pose, "no progress")
-
-    def _all_at_rest(
-        self, pose: Pose, moving: Sequence[MovingObstacleEstimate], predicted: np.ndarray | None
-    ) -> bool:
-        """Whether every moving obstacle near (sensed, or a peer announcing a route from
-        within ``cooperation.near_m``) stands still: then a recovery may go on beside them
-        (a robot parked at its goal)."""
-        slow = self.config.navigator.resting_obstacles.max_speed_mps
-        if any(math.hypot(o.vx, o.vy) > slow for o in moving):
-            return False
-        if predicted is None:
-            return True
-        now = predicted[predicted[:, 7] == 0.0]
-        near_m = self.config.navigator.cooperation.near_m
-        near = np.hypot(now[:, 0] - pose.x, now[:, 1] - pose.y) <= near_m
-        return bool(np.all(np.hypot(now[near, 2], now[near, 3]) <= slow))
 
     def escape_heading_rad(self, x_m: float, y_m: float) -> float | None:
         """Away from the nearest known obstacle or obstacle at rest (see

@@ -118,3 +118,39 @@ def test_far_peers_and_a_switched_off_cooperation_give_no_rows() -> None:
     assert prediction.moving == sensed and prediction.rows.shape == (0, MOVING_COLUMNS)
     assert not PeerPlans(CooperationConfig(), "a", ("a",), 0.5, STEP_S).enabled
     assert PlannerConfig.improved().without("cooperation").navigator.cooperation.enabled is False
+
+
+def test_the_lower_robot_gives_way_back_along_its_track_and_the_higher_one_does_not() -> None:
+    from common.robot import Pose
+    from services.local_planner.behaviours.cooperation import PeerPrediction
+    from services.local_planner.behaviours.yielding import Yielding
+
+    config = CooperationConfig(yield_s=4.0, yield_distance_m=1.0)
+    empty = np.empty((0, MOVING_COLUMNS))
+    higher_ahead = PeerPrediction([], empty, ("a",), ((3.0, 5.0),))
+    nobody_higher = PeerPrediction([], empty, ("c",), ())
+    lower = Yielding(config)
+    for k in range(9):  # driving +x from (0, 5) to (2, 5)
+        lower.remember(Pose(0.25 * k, 5.0, 0.0))
+    here = Pose(2.0, 5.0, 0.0)
+    assert not Yielding(config).start(here, 10.0, higher_ahead)  # no track yet: nowhere to go
+    assert not lower.start(here, 10.0, nobody_higher)
+    assert lower.start(here, 10.0, higher_ahead) and lower.yields == 1
+    target = lower.target(here, 10.5, 0.3)
+    assert target is not None and target[0] <= 1.0 + 1e-9  # back, away from the robot at x = 3
+    assert lower.target(here, 14.1, 0.3) is None  # the 4 s are over: its path again
+    off = Yielding(CooperationConfig(yield_s=0.0))
+    off.remember(Pose(0.0, 5.0, 0.0))
+    assert not off.start(here, 10.0, higher_ahead)
+
+
+def test_a_door_crossed_both_ways_by_the_traditional_dwa_is_unlocked_by_giving_way() -> None:
+    from antnav.fleet_mission import run_fleet_in_process
+    from sim.scenario import SCENARIO_DIR, load_scenario
+
+    scenario = load_scenario(SCENARIO_DIR / "fleet" / "fleet-doorway-both-ways.toml")
+    run = run_fleet_in_process(scenario, "traditional", 0, wire=False)
+    assert all(r.outcome.reached for r in run.robots), [r.outcome.reason for r in run.robots]
+    assert all(r.collided_with is None for r in run.robots)
+    yields = {r.name: r.navigator.yielding.yields for r in run.robots if r.navigator}
+    assert sum(yields.values()) >= 1 and yields["w1"] == 0  # w1 is first: it never yields

@@ -61,6 +61,8 @@ class PeerPrediction:
     """Packed rows (n, MOVING_COLUMNS) predicting the announced peers."""
     peers: tuple[str, ...]
     """The peers predicted from their announcement."""
+    higher_xy: tuple[tuple[float, float], ...] = ()
+    """Where the announced peers of higher priority than this robot are now."""
 
 
 def _leg_rows(
@@ -210,6 +212,7 @@ class PeerPlans:
             return PeerPrediction(moving, np.empty((0, MOVING_COLUMNS)), ())
         blocks: list[np.ndarray] = []
         names: list[str] = []
+        higher: list[tuple[float, float]] = []
         with self._lock:
             peers = sorted(self._plans, key=self._priority.__getitem__)
         for name in peers:
@@ -232,8 +235,10 @@ class PeerPlans:
             ]  # fmt: skip
             blocks.append(rows)
             names.append(name)
+            if plan.priority < self._own_priority:
+                higher.append((float(here_x), float(here_y)))
         rows = np.vstack(blocks) if blocks else np.empty((0, MOVING_COLUMNS))
-        return PeerPrediction(moving, np.ascontiguousarray(rows), tuple(names))
+        return PeerPrediction(moving, np.ascontiguousarray(rows), tuple(names), tuple(higher))
 
 
 __all__ = ["PeerPlan", "PeerPlans", "PeerPrediction", "announced_rows"]

@@ -261,6 +261,19 @@ class CooperationConfig(Section, frozen=True):
             announcing motion from within this ends it (the DWA decides then)."""
         ),
     ] = 3.0
+    yield_s: Annotated[
+        float,
+        NonNegative,
+        doc(
+            """The deadlock rule: a robot without progress that has a robot of higher
+            priority within near_m gives way: for this long it drives back to where it was
+            yield_distance_m ago (away from that robot), then follows its path again; the
+            higher one does not yield.  0: no yielding."""
+        ),
+    ] = 4.0
+    yield_distance_m: Annotated[
+        float, Positive, doc("How far back along its own track a yielding robot drives.")
+    ] = 1.0
 
 
 class NavigatorConfig(Section, frozen=True):
