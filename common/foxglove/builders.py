@@ -166,6 +166,7 @@ def robot_scene(
     blocked_cells_xy: Iterable[tuple[float, float]] = (),
     cell_size_m: float = 1.0,
     entity_prefix: str = "robot",
+    body_color: Color = ROBOT_COLOR,
 ) -> dict[str, Any]:
     """``foxglove.SceneUpdate`` of the robot and what is around it, in ``world``.
 
@@ -182,7 +183,7 @@ def robot_scene(
         "head_diameter": 0.6 * radius_m,
         "color": rgba(HEADING_COLOR),
     }
-    body = [cylinder_primitive(x, y, radius_m, BODY_HEIGHT_M, ROBOT_COLOR)]
+    body = [cylinder_primitive(x, y, radius_m, BODY_HEIGHT_M, body_color)]
     entities = [scene_entity(entity_prefix, stamp_ns, cylinders=body, arrows=[arrow])]
     if detection_radius_m is not None and detection_radius_m > 0:
         loop = line_primitive(

@@ -14,11 +14,11 @@ from common.foxglove.builders import (
     robot_scene,
 )
 from common.foxglove.primitives import (
-    LOCAL_PLAN_COLOR,
-    PRUNED_PATH_COLOR,
+    CLASSIC_COLORS,
     ROBOT_FRAME,
     SENSED_OBSTACLE_COLOR,
     WORLD_FRAME,
+    RobotColors,
 )
 from common.grid import OccupancyGrid
 from common.messages import (
@@ -49,26 +49,34 @@ def cells_xy(grid_map: OccupancyGrid, cells: Iterable[Sequence[int]]) -> list[tu
 
 
 def global_path_scenes(
-    msg: GlobalPath, grid_map: OccupancyGrid, stamp_ns: int, robot: str = "robot"
+    msg: GlobalPath,
+    grid_map: OccupancyGrid,
+    stamp_ns: int,
+    robot: str = "robot",
+    colors: RobotColors = CLASSIC_COLORS,
 ) -> tuple[dict[str, Any], dict[str, Any]]:
     """The ``foxglove.SceneUpdate`` of a global path and of its pruned path (with sub-goals)."""
-    full = path_scene(f"{robot}/global_path", cells_xy(grid_map, msg.path), stamp_ns)
+    full = path_scene(
+        f"{robot}/global_path", cells_xy(grid_map, msg.path), stamp_ns, color=colors.global_path
+    )
     pruned = path_scene(
         f"{robot}/pruned_path",
         cells_xy(grid_map, msg.pruned_path),
         stamp_ns,
-        color=PRUNED_PATH_COLOR,
+        color=colors.pruned_path,
         thickness_m=0.05,
         waypoint_radius_m=0.12 * grid_map.cell_size_m,
     )
     return full, pruned
 
 
-def local_plan_scene(msg: LocalPlan, stamp_ns: int, robot: str = "robot") -> dict[str, Any]:
+def local_plan_scene(
+    msg: LocalPlan, stamp_ns: int, robot: str = "robot", colors: RobotColors = CLASSIC_COLORS
+) -> dict[str, Any]:
     """``foxglove.SceneUpdate`` of the chosen DWA trajectory."""
     points = [(x, y) for x, y, _theta in msg.poses]
     return path_scene(
-        f"{robot}/local_plan", points, stamp_ns, color=LOCAL_PLAN_COLOR, thickness_m=0.05
+        f"{robot}/local_plan", points, stamp_ns, color=colors.local_plan, thickness_m=0.05
     )
 
 
@@ -84,6 +92,7 @@ def ground_truth_scene(
     robot: str = "robot",
     robot_radius_m: float = 0.2,
     detection_radius_m: float | None = None,
+    colors: RobotColors = CLASSIC_COLORS,
 ) -> dict[str, Any]:
     """``foxglove.SceneUpdate`` of the simulator's truth: robot, detection circle, moving
     obstacles, and the cells that appeared (only drawn once the map is known)."""
@@ -100,6 +109,7 @@ def ground_truth_scene(
         blocked_cells_xy=appeared,
         cell_size_m=grid_map.cell_size_m if grid_map is not None else 1.0,
         entity_prefix=robot,
+        body_color=colors.body,
     )
 
 

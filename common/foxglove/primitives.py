@@ -3,8 +3,10 @@ the scene primitives (lines, cylinders, cubes) with every field the schemas requ
 
 from __future__ import annotations
 
+import colorsys
 import math
 from collections.abc import Iterable
+from dataclasses import dataclass
 from typing import Any
 
 WORLD_FRAME = "world"
@@ -26,6 +28,36 @@ DETECTION_COLOR: Color = (0.95, 0.75, 0.10, 0.8)
 GLOBAL_PATH_COLOR: Color = (0.20, 0.70, 0.30, 1.0)
 PRUNED_PATH_COLOR: Color = (0.60, 0.20, 0.80, 1.0)
 LOCAL_PLAN_COLOR: Color = (1.0, 0.55, 0.0, 1.0)
+
+
+@dataclass(frozen=True)
+class RobotColors:
+    """The colours one robot is drawn in: its body, global path, pruned path, local plan."""
+
+    body: Color = ROBOT_COLOR
+    global_path: Color = GLOBAL_PATH_COLOR
+    pruned_path: Color = PRUNED_PATH_COLOR
+    local_plan: Color = LOCAL_PLAN_COLOR
+
+
+CLASSIC_COLORS = RobotColors()
+"""A lone robot's colours."""
+
+
+def fleet_robot_colors(index: int) -> RobotColors:
+    """The colours of a fleet's ``index``-th robot: one hue per robot, hues spread by the
+    golden ratio so any number of robots stay apart; the paths in lighter shades."""
+    hue = (0.07 + index * 0.618033988749895) % 1.0
+    r, g, b = colorsys.hsv_to_rgb(hue, 0.85, 0.90)
+    lr, lg, lb = colorsys.hsv_to_rgb(hue, 0.45, 1.0)
+    dr, dg, db = colorsys.hsv_to_rgb(hue, 1.0, 0.65)
+    return RobotColors(
+        body=(r, g, b, 1.0),
+        global_path=(lr, lg, lb, 0.9),
+        pruned_path=(lr, lg, lb, 0.6),
+        local_plan=(dr, dg, db, 1.0),
+    )
+
 
 DETECTION_CIRCLE_SEGMENTS = 64
 BODY_HEIGHT_M = 0.2

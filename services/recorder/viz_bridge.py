@@ -54,6 +54,9 @@ class VizBridge:
     Entities carry the robot's name (``robot/global_path`` ...) so several
     robots share the ``/viz`` channels; the transform's child frame is
     ``base_link`` for ``topics.robot`` and ``{robot}/base_link`` for others.
+    ``topics.robot`` is drawn in the classic colours, every other robot (a fleet's)
+    in its own (:func:`common.foxglove.fleet_robot_colors`, in the order the robots
+    first appear): body, global path, pruned path and local plan.
     Viz messages are stamped with the receive time, the clock Foxglove plays
     the recording by.  Not thread-safe: the caller serialises calls.
     """
@@ -63,6 +66,13 @@ class VizBridge:
         self.options = options or VizOptions()
         self.grid: OccupancyGrid | None = None
         self.revision: int | None = None
+        self._colors: dict[str, foxglove.RobotColors] = {topics.robot: foxglove.RobotColors()}
+
+    def colors_of(self, robot: str) -> foxglove.RobotColors:
+        """The colours ``robot`` is drawn in (a new robot gets the next fleet colours)."""
+        if robot not in self._colors:
+            self._colors[robot] = foxglove.fleet_robot_colors(len(self._colors) - 1)
+        return self._colors[robot]
 
     def convert(self, topic_name: str, key: str, msg: Any, stamp: int) -> list[VizMessage]:
         """The Foxglove messages for one decoded antnav message (empty if none apply)."""
@@ -85,13 +95,15 @@ class VizBridge:
         if isinstance(msg, GlobalPath):
             if self.grid is None:
                 return []
-            full, pruned = foxglove.global_path_scenes(msg, self.grid, stamp, robot)
+            full, pruned = foxglove.global_path_scenes(
+                msg, self.grid, stamp, robot, self.colors_of(robot)
+            )
             return [
                 (VIZ_GLOBAL_PATH, foxglove.SCENE_UPDATE, full),
                 (VIZ_PRUNED_PATH, foxglove.SCENE_UPDATE, pruned),
             ]
         if isinstance(msg, LocalPlan):
-            scene = foxglove.local_plan_scene(msg, stamp, robot)
+            scene = foxglove.local_plan_scene(msg, stamp, robot, self.colors_of(robot))
             return [(VIZ_LOCAL_PLAN, foxglove.SCENE_UPDATE, scene)]
         if isinstance(msg, GroundTruth):
             scene = foxglove.ground_truth_scene(
@@ -101,6 +113,7 @@ class VizBridge:
                 robot=robot,
                 robot_radius_m=self.options.robot_radius_m,
                 detection_radius_m=self.options.detection_radius_m,
+                colors=self.colors_of(robot),
             )
             return [(VIZ_SCENE, foxglove.SCENE_UPDATE, scene)]
         if isinstance(msg, SensedObstaclesMsg):

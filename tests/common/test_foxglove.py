@@ -207,3 +207,28 @@ def test_sensed_scene_and_odometry_transform_validate() -> None:
     transform = foxglove.odometry_transform(odom, 5)
     _validate(transform, foxglove.FRAME_TRANSFORM)
     assert transform["translation"]["x"] == 1.0
+
+
+def test_each_robot_of_a_fleet_is_drawn_in_its_own_colours() -> None:
+    from common.topics import Topics
+    from services.recorder.viz_bridge import VIZ_LOCAL_PLAN, VIZ_SCENE, VizBridge
+
+    bridge = VizBridge(Topics("ns"))
+    plan = LocalPlan(stamp=STAMP, tick=1, poses=[(0.0, 0.0, 0.0), (0.1, 0.0, 0.0)],
+                     admissible=1, samples=1)  # fmt: skip
+    truth = GroundTruth(stamp=STAMP, tick=1, robot=RobotState(x=0.5, y=0.5, theta=0.0, v=0.0,
+                        w=0.0), moving=[], collided=False, appeared=[])  # fmt: skip
+    body, line = {}, {}
+    for robot in ("robot", "r1", "r2", "r3"):
+        (scene,) = bridge.convert("ground_truth", f"ns/{robot}/ground_truth", truth, 5)
+        (path,) = bridge.convert("local_plan", f"ns/{robot}/local_plan", plan, 5)
+        assert scene[0] == VIZ_SCENE and path[0] == VIZ_LOCAL_PLAN
+        _validate(scene[2], foxglove.SCENE_UPDATE)
+        entity = next(e for e in scene[2]["entities"] if e["id"] == robot)
+        body[robot] = tuple(entity["cylinders"][0]["color"].values())
+        line[robot] = tuple(path[2]["entities"][0]["lines"][0]["color"].values())
+    assert body["robot"] == foxglove.ROBOT_COLOR and line["robot"] == foxglove.LOCAL_PLAN_COLOR
+    assert len(set(body.values())) == 4 and len(set(line.values())) == 4
+    assert bridge.colors_of("r2") == foxglove.fleet_robot_colors(1)  # the order of appearance
+    hues = {foxglove.fleet_robot_colors(i).body for i in range(32)}
+    assert len(hues) == 32
