@@ -19,20 +19,29 @@ machine's own networks and removing the namespaces removes every link.
 Names: ``antnav-nt-<pid>-<token>-<host>`` for namespaces (the pid lets a
 later run remove what a crashed run left, and only that), ``nt<token><h|r><i>``
 (≤ 15 characters) for the interfaces.
+
+What the tests on such a star share is here too: the router process
+(:func:`start_router`), how a service joins it (:func:`client_args`), waiting on
+processes (:func:`wait_until`), and what a host's sockets and the router's log
+show (:func:`assert_reaches_only_the_router`, :func:`joined_addresses`).
 """
 
 from __future__ import annotations
 
 import contextlib
 import os
+import re
 import secrets
 import shutil
 import signal
 import subprocess
 import sys
-from collections.abc import Iterator, Sequence
+import time
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+
+import pytest
 
 from antnav.launcher import ServiceProcess
 
@@ -42,6 +51,10 @@ ROUTER = "router"
 IP_TIMEOUT_S = 10.0
 IFNAMSIZ = 15
 IP_FORWARD = "/proc/sys/net/ipv4/ip_forward"
+NETNS_DIR = Path("/run/netns")
+"""Where ``ip netns add`` mounts each namespace (``/var/run`` is a link to ``/run``)."""
+ROUTER_PORT = 7447
+"""The router's port: every namespace has its own ports, so no free-port hunt is needed."""
 
 
 class NetnsUnavailableError(RuntimeError):
@@ -138,6 +151,10 @@ class Host:
             self.exec_argv(argv), capture_output=True, text=True, timeout=IP_TIMEOUT_S, check=False
         )
 
+    def holds(self, pid: int) -> bool:
+        """Whether process ``pid`` runs in this host's network namespace."""
+        return os.stat(f"/proc/{pid}/ns/net").st_ino == os.stat(NETNS_DIR / self.netns).st_ino
+
 
 @dataclass
 class StarNetwork:
@@ -191,6 +208,16 @@ def _create(network: StarNetwork, host_names: Sequence[str]) -> None:
         ip("-n", host.netns, "addr", "add", f"{host.address}/30", "dev", host_end)
         ip("-n", router.netns, "link", "set", router_end, "up")
         ip("-n", host.netns, "link", "set", host_end, "up")
+
+
+@contextlib.contextmanager
+def star_network_or_skip(host_names: Sequence[str]) -> Iterator[StarNetwork]:
+    """:func:`star_network`, or the calling test skipped with the reason it cannot be made."""
+    try:
+        with star_network(host_names) as created:
+            yield created
+    except NetnsUnavailableError as err:
+        pytest.skip(str(err))
 
 
 @contextlib.contextmanager
@@ -265,3 +292,82 @@ def established_remotes(pid: int) -> set[tuple[str, int]]:
 def listening(pid: int, port: int) -> bool:
     """Whether something in ``pid``'s namespace listens on TCP ``port``."""
     return any(s.state == TCP_LISTEN and s.local[1] == port for s in tcp_sockets(pid))
+
+
+def wide_listeners(pid: int) -> list[TcpSocket]:
+    """The TCP sockets of ``pid``'s namespace listening beyond its loopback."""
+    return [s for s in tcp_sockets(pid) if s.state == TCP_LISTEN and s.local[0] != "127.0.0.1"]
+
+
+def assert_reaches_only_the_router(host: Host, pid: int) -> None:
+    """Every established connection of ``host`` (where ``pid`` runs) leads to the router,
+    and nothing there listens beyond loopback, so no other host could connect to it."""
+    remotes = established_remotes(pid)
+    assert remotes == {(host.router_address, ROUTER_PORT)}, (
+        f"{host.name} holds connections to {sorted(remotes)}, "
+        f"not only to the router {host.router_address}:{ROUTER_PORT}"
+    )
+    wide = [s.local for s in wide_listeners(pid)]
+    assert not wide, f"{host.name} listens beyond its loopback on {wide}"
+
+
+# --- the processes of a run: the router, the services, waiting on them ------------------
+
+
+def client_args(host: Host, namespace: str) -> list[str]:
+    """How a service on ``host`` joins the bus: a client of the router, nothing else."""
+    return [
+        *("--mode", "client"),
+        *("--connect", f"tcp/{host.router_address}:{ROUTER_PORT}"),
+        *("--namespace", namespace),
+    ]
+
+
+def log_text(process: ServiceProcess) -> str:
+    """Everything ``process`` has logged so far."""
+    return process.log_path.read_text(errors="replace")
+
+
+def tails(processes: Sequence[ServiceProcess]) -> str:
+    """The last lines of each process's log and its exit code, for a failure message."""
+    return "\n".join(f"  {p.name} (exit {p.exit_code()}): {p.log_tail(8)}" for p in processes)
+
+
+def wait_until(
+    condition: Callable[[], bool],
+    what: str,
+    watched: Sequence[ServiceProcess],
+    timeout_s: float,
+) -> None:
+    """Until ``condition()`` holds, failing early if a watched process exits."""
+    deadline = time.monotonic() + timeout_s
+    while not condition():
+        dead = [p for p in watched if not p.running()]
+        assert not dead, f"{dead[0].name} exited while waiting for {what}:\n{tails(watched)}"
+        assert time.monotonic() < deadline, f"no {what} after {timeout_s:g} s:\n{tails(watched)}"
+        time.sleep(0.05)
+
+
+def start_router(network: StarNetwork, log_path: Path, timeout_s: float) -> ServiceProcess:
+    """``python -m common.router`` in the router namespace on every address, once it listens
+    on :data:`ROUTER_PORT` and routes."""
+    router = network.start(
+        network.router,
+        "router",
+        [sys.executable, "-m", "common.router", "--listen", f"tcp/0.0.0.0:{ROUTER_PORT}"],
+        log_path,
+    )
+    assert router.pid is not None
+    router_pid = router.pid
+    wait_until(
+        lambda: listening(router_pid, ROUTER_PORT) and "routing as" in log_text(router),
+        "router listening",
+        [router],
+        timeout_s,
+    )
+    return router
+
+
+def joined_addresses(router: ServiceProcess) -> list[str]:
+    """The address of each client the router's log says joined, sorted."""
+    return sorted(re.findall(r"client \w+ joined from tcp/([\d.]+):", log_text(router)))

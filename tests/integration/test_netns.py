@@ -26,10 +26,8 @@ random token, so parallel runs (``pytest -n 2``) never meet.
 
 from __future__ import annotations
 
-import re
 import sys
-import time
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
@@ -41,14 +39,16 @@ from common.messages import MissionOutcome, decode
 from common.recording import inspect_recording, iter_recorded
 from common.topics import SERVICE_NAMES, Topics
 from tests.integration.netns import (
-    TCP_LISTEN,
-    Host,
-    NetnsUnavailableError,
     StarNetwork,
+    assert_reaches_only_the_router,
+    client_args,
     established_remotes,
-    listening,
-    star_network,
-    tcp_sockets,
+    joined_addresses,
+    log_text,
+    star_network_or_skip,
+    start_router,
+    tails,
+    wait_until,
 )
 
 HOSTS: dict[str, tuple[str, ...]] = {
@@ -56,8 +56,6 @@ HOSTS: dict[str, tuple[str, ...]] = {
     "control": ("local_planner",),
     "world": ("recorder", "simulator"),
 }
-ROUTER_PORT = 7447
-"""The router's port: every namespace has its own ports, so no free-port hunt is needed."""
 SCENARIO = "sample-small"
 STARTUP_TIMEOUT_S = 60.0
 MISSION_TIMEOUT_S = 120.0
@@ -68,36 +66,8 @@ TICK_DEADLINE_S = 30.0
 
 @pytest.fixture
 def network() -> Iterator[StarNetwork]:
-    try:
-        with star_network(tuple(HOSTS)) as created:
-            yield created
-    except NetnsUnavailableError as err:
-        pytest.skip(str(err))
-
-
-def _tails(processes: list[ServiceProcess]) -> str:
-    return "\n".join(f"  {p.name} (exit {p.exit_code()}): {p.log_tail(8)}" for p in processes)
-
-
-def _wait(
-    condition: Callable[[], bool], what: str, watched: list[ServiceProcess], timeout_s: float
-) -> None:
-    """Until ``condition()`` holds, failing early if a watched process exits."""
-    deadline = time.monotonic() + timeout_s
-    while not condition():
-        dead = [p for p in watched if not p.running()]
-        assert not dead, f"{dead[0].name} exited while waiting for {what}:\n{_tails(watched)}"
-        assert time.monotonic() < deadline, f"no {what} after {timeout_s:g} s:\n{_tails(watched)}"
-        time.sleep(0.05)
-
-
-def _client_args(host: Host, namespace: str) -> list[str]:
-    """How a service on ``host`` joins the bus: a client of the router, nothing else."""
-    return [
-        *("--mode", "client"),
-        *("--connect", f"tcp/{host.router_address}:{ROUTER_PORT}"),
-        *("--namespace", namespace),
-    ]
+    with star_network_or_skip(tuple(HOSTS)) as created:
+        yield created
 
 
 def test_a_host_reaches_the_router_and_no_other_host(network: StarNetwork) -> None:
@@ -132,34 +102,18 @@ def test_five_services_on_three_hosts_complete_a_mission_through_the_router(
     assert {name for names in HOSTS.values() for name in names} == set(SERVICE_NAMES)
     host_of = {name: network.hosts[host] for host, names in HOSTS.items() for name in names}
 
-    router = network.start(
-        network.router,
-        "router",
-        [sys.executable, "-m", "common.router", "--listen", f"tcp/0.0.0.0:{ROUTER_PORT}"],
-        tmp_path / "router.log",
-    )
+    router = start_router(network, tmp_path / "router.log", STARTUP_TIMEOUT_S)
     assert router.pid is not None
-    router_pid = router.pid
-    _wait(
-        lambda: (
-            listening(router_pid, ROUTER_PORT)
-            and "routing as" in router.log_path.read_text(errors="replace")
-        ),
-        "router listening",
-        [router],
-        STARTUP_TIMEOUT_S,
-    )
 
     def start(name: str) -> ServiceProcess:
         argv = [sys.executable, "-m", f"services.{name}", *own_args[name]]
-        argv += _client_args(host_of[name], namespace)
+        argv += client_args(host_of[name], namespace)
         return network.start(host_of[name], name, argv, tmp_path / f"{name}.log")
 
     # The recorder first, subscribed before anything it records is published.
     services = {"recorder": start("recorder")}
-    recorder_log = services["recorder"].log_path
-    _wait(
-        lambda: "recording " in recorder_log.read_text(errors="replace"),
+    wait_until(
+        lambda: "recording " in log_text(services["recorder"]),
         "recorder ready",
         [router, services["recorder"]],
         STARTUP_TIMEOUT_S,
@@ -169,37 +123,33 @@ def test_five_services_on_three_hosts_complete_a_mission_through_the_router(
     everyone = [router, *services.values()]
 
     simulator = services["simulator"]
-    _wait(
+    wait_until(
         lambda: not simulator.running(),
         "mission outcome",
         [p for p in everyone if p is not simulator],
         MISSION_TIMEOUT_S,
     )
-    assert simulator.exit_code() == 0, _tails(everyone)
+    assert simulator.exit_code() == 0, tails(everyone)
 
     # Every connection a host holds leads to the router; nothing on a host listens
     # beyond its loopback, so there is nothing another host could connect to.
     for host_name, names in HOSTS.items():
         host = network.hosts[host_name]
         pid = next((services[n].pid for n in names if services[n].running()), None)
-        assert pid is not None, f"nothing runs on {host_name} any more:\n{_tails(everyone)}"
-        assert established_remotes(pid) == {(host.router_address, ROUTER_PORT)}, host_name
-        assert not [
-            s for s in tcp_sockets(pid) if s.state == TCP_LISTEN and s.local[0] != "127.0.0.1"
-        ], host_name
-    router_peers = {address for address, _port in established_remotes(router_pid)}
+        assert pid is not None, f"nothing runs on {host_name} any more:\n{tails(everyone)}"
+        assert_reaches_only_the_router(host, pid)
+    router_peers = {address for address, _port in established_remotes(router.pid)}
     assert router_peers == {host.address for host in network.hosts.values()}
 
     # SIGTERM the rest, the recorder last (it finishes the file): each exits 0.
     order = ["local_planner", "global_planner", "map_server", "recorder"]
     codes = {name: services[name].stop() for name in order}
-    assert codes == dict.fromkeys(order, 0), f"{codes}\n{_tails(everyone)}"
-    assert router.stop() == 0, _tails([router])
+    assert codes == dict.fromkeys(order, 0), f"{codes}\n{tails(everyone)}"
+    assert router.stop() == 0, tails([router])
 
     # The router saw every service join from its own host's address.
-    joined = re.findall(r"client \w+ joined from tcp/([\d.]+):", router.log_path.read_text())
     expected = sorted(host_of[name].address for name in SERVICE_NAMES)
-    assert sorted(joined) == expected, router.log_tail(20)
+    assert joined_addresses(router) == expected, router.log_tail(20)
 
     outcomes = [
         decode(m.payload, MissionOutcome) for m in iter_recorded(recording, [topics.outcome])
