@@ -13,6 +13,11 @@ the goal is accepted.
 ``--cancel`` cancels the current goal (``--goal-id`` to name one) on
 ``{ns}/{robot}/goal/cancel`` and waits for the ``canceled`` status.
 
+A fleet (``antnav up --scenario FLEET.toml --keep-running`` or ``--no-goal``): ``--robot
+NAME`` addresses one robot of it (its keys ``{ns}/NAME/goal``, its local planner
+``local_planner.NAME``); that robot starts from where it stands while the others go on,
+or stand until a goal comes for them.
+
 Exit status: 0 reached (or accepted, or canceled); 2 bad arguments or no bus; 3 the
 goal failed, or no local planner answered within ``--timeout-s``.
 """
@@ -49,6 +54,17 @@ DEFAULT_TIMEOUT_S = 30.0
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     from common.bus import add_bus_arguments
+
+    parser.description = (
+        "Send a running deployment's robot a goal (metres, map frame), like Nav2's "
+        "NavigateToPose, or --cancel its current goal."
+    )
+    parser.epilog = (
+        "A fleet (antnav up --scenario FLEET.toml --keep-running or --no-goal): --robot NAME "
+        "addresses one robot of it, e.g. antnav goal --connect tcp/127.0.0.1:7460 --robot r2 "
+        "--x 3.5 --y 2.5 --wait; that robot drives from where it stands while the others go "
+        "on (or stand until a goal comes for them)."
+    )
 
     parser.add_argument("--x", type=float, help="goal x in metres, map frame")
     parser.add_argument("--y", type=float, help="goal y in metres, map frame")

@@ -47,10 +47,16 @@ RESTART_ARGS: dict[str, tuple[str, ...]] = {"recorder": ("--no-overwrite",)}
 """Arguments a service gets on a restart, after its own (and the bus's)."""
 
 
+PROCESS_MODULES: dict[str, str] = {"local_planners": "local_planner"}
+"""Processes named otherwise than their package: ``local_planners.N`` hosts several robots'
+local planners (``--robots``)."""
+
+
 def _module(service: str) -> str:
-    """The package a service runs: ``local_planner.r1`` (a fleet robot's) runs
-    ``services.local_planner``."""
-    module = service.split(".", 1)[0]
+    """The package a service runs: ``local_planner.r1`` (a fleet robot's) and
+    ``local_planners.1`` (several robots') run ``services.local_planner``."""
+    prefix = service.split(".", 1)[0]
+    module = PROCESS_MODULES.get(prefix, prefix)
     if module not in SERVICE_ORDER:
         raise ValueError(f"unknown service {service!r}")
     return module

@@ -43,7 +43,13 @@ from typing import TYPE_CHECKING
 from antnav.errors import EXIT_NO_RESULT, EXIT_OK, CliError
 from antnav.launcher import Deployment, ServiceProcess, default_log_dir
 from antnav.navigate_command import resolve_scenario
-from antnav.up_fleet import FleetOutcomes, check_fleet_arguments
+from antnav.up_fleet import (
+    PLANNER_GROUP,
+    FleetOutcomes,
+    check_fleet_arguments,
+    planner_processes,
+    ready_names,
+)
 from antnav.up_outcome import mission_result, print_result
 from antnav.up_recording import (
     RECORDER_ERROR_PREFIX,
@@ -53,7 +59,6 @@ from antnav.up_recording import (
     remove_if_empty,
 )
 from common.arguments import positive_int
-from common.topics import local_planner_service
 
 if TYPE_CHECKING:
     import zenoh
@@ -112,6 +117,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="N",
         help="run the scenario N times back to back in this deployment (soak runs)",
     )
+    parser.add_argument(
+        "--robots-per-process",
+        type=positive_int,
+        default=1,
+        metavar="K",
+        help="a fleet: K robots' local planners in each local planner process "
+        "(default %(default)s: a process per robot)",
+    )
     parser.add_argument("--timeout-s", type=float, help="wall-clock limit for the mission")
     parser.add_argument("--log-dir", help="folder for the services' logs")
     parser.add_argument("--json", action="store_true", help="print the outcome as JSON")
@@ -122,7 +135,8 @@ def service_arguments(
     args: argparse.Namespace, scenario: Path, record: Path | None, robots: Sequence[str] = ()
 ) -> dict[str, list[str]]:
     """Each service's own arguments (the bus arguments are added by the deployment); with
-    ``robots`` (a fleet) one local planner per robot, ``local_planner.{robot}``."""
+    ``robots`` (a fleet) one local planner per robot, ``local_planner.{robot}``, or one
+    per ``--robots-per-process`` robots (:func:`antnav.up_fleet.planner_processes`)."""
     seed = [] if args.seed is None else ["--seed", str(args.seed)]
     tuning = (
         ["--planner-config", str(Path(args.planner_config).resolve())]
@@ -146,10 +160,12 @@ def service_arguments(
     }
     if record is not None:
         service_args["recorder"] = ["--output", str(record)]
-    if robots:  # a fleet: one local planner process per robot
+    if robots:  # a fleet: one local planner process per robot, or per K robots
         planner_args = service_args.pop("local_planner")
-        for robot in robots:
-            service_args[local_planner_service(robot)] = [*planner_args, "--robot", robot]
+        per_process = getattr(args, "robots_per_process", 1)
+        for process, hosted in planner_processes(robots, per_process).items():
+            which = ["--robot", hosted[0]] if per_process <= 1 else ["--robots", ",".join(hosted)]
+            service_args[process] = [*planner_args, *which]
     return service_args
 
 
@@ -167,8 +183,7 @@ def run(args: argparse.Namespace) -> int:
         scenario = load_scenario(scenario_path)
     except ScenarioError as err:
         raise CliError("bad_scenario", str(err)) from None
-    if scenario.is_fleet:
-        check_fleet_arguments(args)
+    check_fleet_arguments(args, is_fleet=scenario.is_fleet)
     record = None
     if not args.no_record:
         record = Path(args.record) if args.record else default_recording_path(scenario.name)
@@ -183,19 +198,20 @@ def run(args: argparse.Namespace) -> int:
     with contextlib.ExitStack() as stack:
         if record is not None and not args.record:
             stack.callback(remove_if_empty, record)
-        profile = _secure_profile(args, stack)
+        robots = [spec.name for spec in scenario.fleet()] if scenario.is_fleet else []
+        processes = planner_processes(robots, args.robots_per_process)
+        profile = _secure_profile(args, stack, robots, processes)
         router_config = None if profile is None else str(profile.router_config)
         hub = stack.enter_context(
             open_local_hub(namespace=args.namespace, port=args.port, config_file=router_config)
         )
         topics = hub.bus.topics
-        robots = [spec.name for spec in scenario.fleet()] if scenario.is_fleet else []
         own_args = service_arguments(args, scenario_path, record, robots)
         if profile is not None:
             for name in own_args:
                 own_args[name] = [*own_args[name], "--config", str(profile.client_config(name))]
         deployment = Deployment.build(hub.bus.cli_args(), own_args, log_dir)
-        names = list(deployment.services)  # in start order
+        names = ready_names(list(deployment.services), processes)  # in start order
         # The outcome only from the simulator, the status line only from the local planner:
         # a stranger's MissionOutcome must not end the run (common.bus.TokenHolders).
         simulators = TokenHolders(hub.session, topics, "simulator")
@@ -219,15 +235,20 @@ def run(args: argparse.Namespace) -> int:
             _say(args, f"antnav up: {', '.join(names)} ready; scenario {scenario.name}")
             deadline = time.monotonic() + timeout_s
             if fleet is not None:
-                fleet.wait(args.missions, deadline, lambda: _check_services(args, deployment,
-                                                                            recording))  # fmt: skip
+
+                def check() -> None:
+                    _check_services(args, deployment, recording)
+
+                fleet.wait(0 if args.no_goal else args.missions, deadline, check)
+                if _keeps_running(args):
+                    fleet.serve_goals(args, hub.bus.cli_args(), check)
             missions = [
                 _wait_outcome(
                     args, deployment, outcomes, latest, deadline - time.monotonic(), recording
                 )
                 for _ in range(0 if args.no_goal or fleet else args.missions)
             ]
-            if _keeps_running(args):
+            if _keeps_running(args) and fleet is None:
                 if missions:
                     print_result(
                         args, mission_result(args, missions, record, recording, deployment, {})
@@ -288,18 +309,29 @@ def _serve_goals(
     return served
 
 
-def _secure_profile(args: argparse.Namespace, stack: contextlib.ExitStack) -> SecureProfile | None:
+def _secure_profile(
+    args: argparse.Namespace,
+    stack: contextlib.ExitStack,
+    robots: Sequence[str] = (),
+    processes: dict[str, list[str]] | None = None,
+) -> SecureProfile | None:
     """With ``--secure``: a fresh profile in a private folder removed after the run.
 
     The hub (the launcher's own session, which the ACL does not filter)
-    enforces it; each service joins with its own user's config.
+    enforces it; each service joins with its own user's config: a fleet's local
+    planner process as ``local_planner.{name}``, or one hosting several robots as its
+    own user with their rights (:func:`common.security.service_rights`).
     """
     if not args.secure:
         return None
     from common.security import write_secure_profile
 
+    groups = {name: hosted for name, hosted in (processes or {}).items()
+              if name.startswith(f"{PLANNER_GROUP}.")}  # fmt: skip
     folder = stack.enter_context(tempfile.TemporaryDirectory(prefix="antnav-secure-"))
-    return write_secure_profile(Path(folder) / "profile", namespace=args.namespace)
+    return write_secure_profile(
+        Path(folder) / "profile", namespace=args.namespace, robots=robots, planner_groups=groups
+    )
 
 
 def _wait_ready(

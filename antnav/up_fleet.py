@@ -1,11 +1,16 @@
 """`antnav up --scenario FLEET.toml`: every robot's outcome, and the fleet's.
 
-One local planner process per robot (``local_planner.{name}``, see
+One local planner process per robot (``local_planner.{name}``), or with
+``--robots-per-process K`` one per K robots (``local_planners.{n}``, each hosting its
+robots with ``--robots``; see :func:`planner_processes` and
 :func:`antnav.up_command.service_arguments`); the simulator publishes each robot's
 :class:`MissionOutcome` on ``{ns}/{name}/outcome`` (only the simulator's are taken).
 The result has the shape of ``antnav navigate --json`` for a fleet: ``{"robots":
 [{"name": ..., <the outcome's fields>}, ...], "fleet": {...}}`` plus the deployment's
-``recording``, ``recording_error``, ``restarts`` and ``exit_codes``.
+``recording``, ``recording_error``, ``restarts`` and ``exit_codes``; a robot with
+several outcomes (``--missions``, goals at runtime) has them all under ``missions``.
+With ``--keep-running`` / ``--no-goal`` goals come at runtime, each to one robot
+(``antnav goal --robot NAME``), until Ctrl-C.
 """
 
 from __future__ import annotations
@@ -22,6 +27,7 @@ import msgspec
 
 from antnav.errors import EXIT_NO_RESULT, EXIT_OK, CliError
 from antnav.up_outcome import outcome_dict
+from common.topics import local_planner_service
 
 if TYPE_CHECKING:
     import zenoh
@@ -32,19 +38,38 @@ if TYPE_CHECKING:
     from common.messages import MissionOutcome
     from common.topics import Topics
 
-FLEET_UNAVAILABLE = ("realtime", "no_goal", "keep_running", "secure")
-"""``antnav up`` options not available for a fleet yet (each names its flag)."""
+PLANNER_GROUP = "local_planners"
+"""Name of a process hosting several robots' local planners: ``local_planners.1``, ..."""
 
 
-def check_fleet_arguments(args: argparse.Namespace) -> None:
-    """A one-line error for an option a fleet deployment does not take yet."""
-    for name in FLEET_UNAVAILABLE:
-        if getattr(args, name, False):
-            flag = "--" + name.replace("_", "-")
-            raise CliError(
-                "bad_argument",
-                f"{flag}: not available for a fleet scenario yet (lockstep, the scenario's goals)",
-            )
+def check_fleet_arguments(args: argparse.Namespace, *, is_fleet: bool) -> None:
+    """A one-line error for an option the scenario does not take."""
+    if not is_fleet and getattr(args, "robots_per_process", 1) != 1:
+        raise CliError(
+            "bad_argument", "--robots-per-process: only for a fleet scenario ([[robots]])"
+        )
+
+
+def planner_processes(robots: Sequence[str], per_process: int = 1) -> dict[str, list[str]]:
+    """Local planner process name → the robots it hosts: ``local_planner.{name}`` each
+    (``per_process`` 1), else ``local_planners.{n}`` for each ``per_process`` robots in
+    the scenario's order."""
+    if per_process <= 1:
+        return {local_planner_service(robot): [robot] for robot in robots}
+    chunks = [list(robots[i : i + per_process]) for i in range(0, len(robots), per_process)]
+    return {f"{PLANNER_GROUP}.{n}": chunk for n, chunk in enumerate(chunks, start=1)}
+
+
+def ready_names(services: Sequence[str], processes: dict[str, list[str]]) -> list[str]:
+    """The liveliness names to wait for: each service's, but for a process hosting
+    several robots each of its robots' ``local_planner.{name}``."""
+    names: list[str] = []
+    for service in services:
+        if service.startswith(f"{PLANNER_GROUP}."):
+            names += [local_planner_service(robot) for robot in processes[service]]
+        else:
+            names.append(service)
+    return names
 
 
 class FleetOutcomes:
@@ -95,6 +120,37 @@ class FleetOutcomes:
                 )
             check()
 
+    def serve_goals(
+        self, args: argparse.Namespace, bus_args: Sequence[str], check: Callable[[], None]
+    ) -> None:
+        """``--keep-running``: say how to send a robot a goal, then one line per outcome,
+        until Ctrl-C (or SIGTERM); ``check`` (crashed services) runs meanwhile."""
+        from common.bus import install_signal_handlers
+
+        shutdown = install_signal_handlers()
+        bus = list(bus_args)
+        if "--robot" in bus:
+            del bus[bus.index("--robot") : bus.index("--robot") + 2]
+        print(
+            f"antnav up: waiting for goals, one robot each ({', '.join(self.robots)}); e.g. "
+            f"antnav goal {' '.join(bus)} --robot {self.robots[0]} --x 3.5 --y 2.5 --wait"
+            "   (Ctrl-C stops)",
+            file=sys.stderr,
+            flush=True,
+        )
+        shown = {name: len(self.outcomes[name]) for name in self.robots}
+        while not shutdown.is_set():
+            with self._changed:
+                self._changed.wait(0.2)
+                fresh = [(name, outcome) for name in self.robots
+                         for outcome in self.outcomes[name][shown[name]:]]  # fmt: skip
+                shown = {name: len(self.outcomes[name]) for name in self.robots}
+            for name, outcome in fresh:
+                if not args.quiet:
+                    print(f"antnav up: {name}: goal {outcome.goal_id}: {outcome.reason}",
+                          file=sys.stderr)  # fmt: skip
+            check()
+
     def report(
         self,
         args: argparse.Namespace,
@@ -141,7 +197,7 @@ class FleetOutcomes:
         else:
             print()
             for entry in robots:
-                print(f"{entry['name']:<12s}{entry.get('reason')}  "
+                print(f"{entry['name']:<12s}{entry.get('reason', 'no goal came')}  "
                       f"({entry.get('trajectory_length_m', 0.0):.2f} m)")  # fmt: skip
             figures = result["fleet"]
             assert isinstance(figures, dict)
@@ -151,8 +207,13 @@ class FleetOutcomes:
                 f"obstacle collisions, makespan {figures['makespan_s']:.1f} s (simulated)"
             )
             print(f"recording   {result['recording']}")
-        every_mission = all(o.reached for name in self.robots for o in self.outcomes[name])
-        if len(reached) < len(self.robots) or not every_mission:
+        # Every goal reached (a robot the scenario gave no goal counts as none), and with
+        # the scenario's goals every robot has its outcome.
+        every_goal = all(
+            o.reached for name in self.robots for o in self.outcomes[name]
+            if o.reason_code != "no_goal"
+        )  # fmt: skip
+        if not every_goal or (not args.no_goal and len(finished) < len(self.robots)):
             return EXIT_NO_RESULT
         return EXIT_RECORDING_FAILED if recording.error is not None else EXIT_OK
 
@@ -161,4 +222,10 @@ class FleetOutcomes:
             subscriber.undeclare()
 
 
-__all__ = ["FLEET_UNAVAILABLE", "FleetOutcomes", "check_fleet_arguments"]
+__all__ = [
+    "PLANNER_GROUP",
+    "FleetOutcomes",
+    "check_fleet_arguments",
+    "planner_processes",
+    "ready_names",
+]

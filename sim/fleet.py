@@ -133,8 +133,11 @@ class Fleet:
         motion = self.motions.get(name)
         if motion is None:
             return world.pose.x, world.pose.y
-        x_m, y_m, _ = motion.pose_after(time_s - self._period_start_s)
-        return x_m, y_m
+        known = self._arc_positions.get((name, time_s))
+        if known is None:  # every robot's sweep asks for the others' at its sample times
+            x_m, y_m, _ = motion.pose_after(time_s - self._period_start_s)
+            known = self._arc_positions[(name, time_s)] = (x_m, y_m)
+        return known
 
     def collided_with(self, name: str) -> str | None:
         """The robot ``name`` ran into (or that ran into it), None if none did."""
@@ -154,6 +157,8 @@ class Fleet:
 
     def _fix_motions(self) -> None:
         self._period_start_s = self.time_s
+        self._arc_positions: dict[tuple[str, float], tuple[float, float]] = {}
+        """Robot's centre on its arc at a time of this period (the same for every asker)."""
         self.motions = {
             name: _Motion(world.pose, *world.motion()) for name, world in self.worlds.items()
         }

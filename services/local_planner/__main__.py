@@ -12,7 +12,10 @@ The robot's limits, footprint, sensor range and control period come from
 ``[robot]`` table with ``--scenario`` (a TOML file or a shipped scenario's name; only its
 robot, sensor range, period and seed are used, never its goal; of a fleet scenario, the
 robot named by ``--robot``), else the paper's robot.  A robot other than the default
-announces itself as ``local_planner.{robot}`` (one local planner process per robot).
+announces itself as ``local_planner.{robot}`` (one local planner process per robot, or
+``--robots r1,r2,...`` of a fleet scenario: several robots' local planners in this one
+process, each with its own keys, token, status and session, see
+:mod:`services.local_planner.process`).
 
 Exit status: 0 after SIGINT/SIGTERM, 1 if the bus cannot be joined, 2 for bad
 arguments or an unusable robot file or scenario (one line on stderr).
@@ -95,8 +98,29 @@ def build_parser() -> argparse.ArgumentParser:
         default=120.0,
         help="the same for replans failing one after the other (default %(default)s)",
     )
+    parser.add_argument(
+        "--robots",
+        type=_robot_names,
+        metavar="NAME,NAME,...",
+        help="host these robots of the --scenario fleet in this one process, each as its own "
+        "local_planner.NAME (its keys, token and status, one session each; one kernel "
+        "warm-up for all); instead of --robot",
+    )
     add_bus_arguments(parser)
     return parser
+
+
+class RobotsError(ValueError):
+    """``--robots`` that cannot be served (no fleet scenario, an unknown or repeated name)."""
+
+
+def _robot_names(text: str) -> tuple[str, ...]:
+    names = tuple(name.strip() for name in text.split(","))
+    if not all(names):
+        raise argparse.ArgumentTypeError(f"{text!r}: give robot names separated by commas")
+    if len(set(names)) != len(names):
+        raise argparse.ArgumentTypeError(f"{text!r}: a robot is named twice")
+    return names
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -107,22 +131,35 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     return service_main(
         SERVICE, argv, build_parser(), _setup, lambda args, prepared: run(args, *prepared),
-        input_errors=(ScenarioError, RobotFileError, PlannerConfigError),
+        input_errors=(ScenarioError, RobotFileError, PlannerConfigError, RobotsError),
     )  # fmt: skip
 
 
-def _setup(args: argparse.Namespace) -> tuple[BusOptions, LocalPlannerSettings]:
-    """Bus options and the planner settings (no standing goal: goals come from the bus)."""
+def _setup(args: argparse.Namespace) -> tuple[BusOptions, list[LocalPlannerSettings]]:
+    """Bus options and the planner settings of each robot hosted (``--robot``'s, or each
+    of ``--robots``); no standing goal: goals come from the bus."""
     import dataclasses
 
+    from common.topics import DEFAULT_ROBOT
     from services.local_planner.config.files import load_planner_config
 
     options = options_from_args(args)
     config = load_planner_config(args.planner_config) if args.planner_config else None
-    settings = _settings(args, options.robot)
-    if config is not None:
-        settings = dataclasses.replace(settings, variant=config.variant, planner_config=config)
-    return options, settings
+    robots = [options.robot]
+    if args.robots:
+        if args.scenario is None:
+            raise RobotsError("--robots NAME,...: give the fleet's --scenario too")
+        if options.robot != DEFAULT_ROBOT:
+            raise RobotsError("give --robot NAME or --robots NAME,..., not both")
+        robots = list(args.robots)
+    hosted = []
+    for robot in robots:
+        dataclasses.replace(options, robot=robot)  # the name is a key segment (TopicError)
+        settings = _settings(args, robot)
+        if config is not None:
+            settings = dataclasses.replace(settings, variant=config.variant, planner_config=config)
+        hosted.append(settings)
+    return options, hosted
 
 
 def _settings(args: argparse.Namespace, robot_name: str) -> LocalPlannerSettings:
@@ -134,6 +171,7 @@ def _settings(args: argparse.Namespace, robot_name: str) -> LocalPlannerSettings
 
     if args.scenario is not None:
         scenario = load_named_scenario(args.scenario)
+        fleet = tuple(spec.name for spec in scenario.fleet()) if scenario.is_fleet else ()
         if scenario.is_fleet:  # the robot of this name (--robot)
             try:
                 scenario = scenario.for_robot(robot_name)
@@ -148,6 +186,7 @@ def _settings(args: argparse.Namespace, robot_name: str) -> LocalPlannerSettings
             seed=args.seed,
             robot=robot_name,
             standing_goal=False,
+            fleet=fleet,
         )
     robot = load_robot_file(args.robot_config) if args.robot_config else RobotFile()
     return LocalPlannerSettings(

@@ -1,11 +1,25 @@
-"""`python -m services.local_planner`'s process: the session, the status reporter, the
-map wait, the warm-up, the liveliness token, then :class:`LocalPlannerService`'s loop."""
+"""`python -m services.local_planner`'s process: for each robot it hosts, the session, the
+status reporter, the map wait, the liveliness token, then :class:`LocalPlannerService`'s
+loop; one numba warm-up for them all.
+
+One robot (``--robot NAME``, the default): everything on the main thread.  Several
+(``--robots r1,r2,...`` of a fleet scenario): one thread and one Zenoh session per
+robot, each exactly what a process of its own would be (its keys ``{ns}/{name}/...``,
+its service name ``local_planner.{name}`` for liveliness and status); the kernels are
+compiled (or loaded) once, on the main thread, while the robots' sessions wait for the
+map, and no robot declares its token before that.  A robot whose session cannot be
+opened stops the others (exit 1, as a single process would).
+"""
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import logging
+import sys
+import threading
 import time
+from collections.abc import Callable, Sequence
 
 from common.bus import (
     BusCounters,
@@ -24,12 +38,39 @@ from services.local_planner.warm_up import warm_up
 
 log = logging.getLogger("antnav.local_planner")
 
+JOIN_POLL_S = 0.2
+"""How often the main thread wakes while the robots' threads run (signals are handled
+on the main thread between waits)."""
 
-def run(args: argparse.Namespace, options: BusOptions, settings: LocalPlannerSettings) -> int:
-    """Serve until SIGINT/SIGTERM; the exit status."""
+
+def run(
+    args: argparse.Namespace, options: BusOptions, settings: Sequence[LocalPlannerSettings]
+) -> int:
+    """Serve every robot of ``settings`` until SIGINT/SIGTERM; the exit status."""
+    shutdown = install_signal_handlers()
+    if len(settings) == 1:
+        own = dataclasses.replace(options, robot=settings[0].robot)
+        return serve_robot(args, own, settings[0], shutdown, lambda: _warm_up(settings))
+    return _serve_robots(args, options, settings, shutdown)
+
+
+def _warm_up(settings: Sequence[LocalPlannerSettings]) -> None:
+    began = time.perf_counter()
+    warm_up(settings[0])  # the kernels are the process's: compiled once for every robot
+    log.info("DWA kernels ready in %.2f s", time.perf_counter() - began)
+
+
+def serve_robot(
+    args: argparse.Namespace,
+    options: BusOptions,
+    settings: LocalPlannerSettings,
+    shutdown: threading.Event,
+    kernels_ready: Callable[[], object],
+) -> int:
+    """One robot's local planner on its own session until ``shutdown``; ``kernels_ready``
+    returns once the DWA kernels are compiled (it compiles them, for a single robot)."""
     topics = options.topics
     service_name = local_planner_service(topics.robot)
-    shutdown = install_signal_handlers()
     began = time.perf_counter()
     with open_session(options) as session:
         counters = BusCounters()
@@ -52,9 +93,9 @@ def run(args: argparse.Namespace, options: BusOptions, settings: LocalPlannerSet
             ) as status:
                 if not service.wait_for_map():
                     return 0
-                warm_began = time.perf_counter()
-                warm_up(settings)
-                log.info("DWA kernels ready in %.2f s", time.perf_counter() - warm_began)
+                kernels_ready()
+                if shutdown.is_set():
+                    return 0
                 with declare_alive(session, topics, service_name):
                     status.set_state("ready")
                     log.info(
@@ -68,4 +109,56 @@ def run(args: argparse.Namespace, options: BusOptions, settings: LocalPlannerSet
     return 0
 
 
-__all__ = ["run"]
+def _serve_robots(
+    args: argparse.Namespace,
+    options: BusOptions,
+    settings: Sequence[LocalPlannerSettings],
+    shutdown: threading.Event,
+) -> int:
+    """Each robot on a thread of its own (see the module docstring)."""
+    _name_robots_in_the_log()
+    warmed = threading.Event()
+    failures: list[BaseException] = []
+
+    def kernels_ready() -> None:
+        while not warmed.wait(JOIN_POLL_S) and not shutdown.is_set():
+            pass
+
+    def serve(robot: LocalPlannerSettings) -> None:
+        try:
+            own = dataclasses.replace(options, robot=robot.robot)
+            serve_robot(args, own, robot, shutdown, kernels_ready)
+        except BaseException as err:  # one robot's failure stops the process
+            failures.append(err)
+            shutdown.set()
+
+    threads = [
+        threading.Thread(target=serve, args=(robot,), name=robot.robot, daemon=True)
+        for robot in settings
+    ]
+    for thread in threads:
+        thread.start()
+    try:
+        _warm_up(settings)
+    finally:
+        warmed.set()
+    log.info("%d robots in this process: %s", len(settings),
+             ", ".join(robot.robot for robot in settings))  # fmt: skip
+    for thread in threads:
+        while thread.is_alive():
+            thread.join(JOIN_POLL_S)
+    if failures:
+        raise failures[0]
+    return 0
+
+
+def _name_robots_in_the_log() -> None:
+    """Each line says which robot's planner wrote it (``local_planner.r1: ...``)."""
+    formatter = logging.Formatter("local_planner.%(threadName)s: %(message)s")
+    for handler in logging.getLogger().handlers:
+        handler.setFormatter(formatter)
+    if not logging.getLogger().handlers:  # pragma: no cover - service_main configures it
+        logging.basicConfig(level=logging.INFO, stream=sys.stderr)
+
+
+__all__ = ["run", "serve_robot"]

@@ -47,6 +47,12 @@ A mission drives to one goal (:mod:`services.simulator.service`; the clocks in
    tick 0, its goal announced).  With ``--until-done`` exit 0 after the last;
    otherwise stay up, the world paused, serving goals from outside.
 
+A fleet scenario (``[[robots]]``) is served by
+:mod:`services.simulator.fleet_service`: every robot's keys ``{ns}/{name}/...`` in one
+world, on one clock, lockstep or ``--realtime``; goals at runtime address one robot
+(``{ns}/{name}/goal``) and start its next mission while the others go on;
+``--no-scenario-goal`` starts every robot standing, waiting for its goal.
+
 ``ServiceStatus`` on ``{ns}/status/simulator`` twice a second carries the bus
 counters plus ``tick``, ``missed_ticks``, ``missions``, ``resent_ticks``,
 ``goals_resent`` (the active goal sent again because the local planner answered
@@ -155,7 +161,8 @@ def build_parser() -> argparse.ArgumentParser:
         "--no-scenario-goal",
         action="store_true",
         help="do not send the scenario's goal: the world waits (its clock stopped) for goals "
-        "on {ns}/{robot}/goal (antnav goal)",
+        "on {ns}/{robot}/goal (antnav goal); in a fleet every robot stands until a goal "
+        "comes on its own {ns}/{name}/goal (antnav goal --robot NAME)",
     )
     parser.add_argument(
         "--phase-seed",
@@ -199,8 +206,8 @@ def run(args: argparse.Namespace, options: BusOptions, scenario: object) -> int:
 
 def run_fleet(args: argparse.Namespace, options: BusOptions, scenario: Scenario) -> int:
     """A fleet scenario (:mod:`services.simulator.fleet_service`): ``--missions`` fleet
-    missions, then (without ``--until-done``) the world stays up, paused."""
-    from services.simulator.fleet_core import FleetSimulatorCore
+    missions (none with ``--no-scenario-goal``), then (without ``--until-done``) goals
+    from outside, robot by robot, in the same world."""
     from services.simulator.fleet_service import FleetSimulatorService
 
     topics = options.topics
@@ -216,17 +223,15 @@ def run_fleet(args: argparse.Namespace, options: BusOptions, scenario: Scenario)
                 declare_alive(session, topics, SERVICE),
             ):
                 status.set_state("ready")
-                log.info("%s, a fleet of %d, lockstep (%s)", scenario.name, len(service.links),
-                         describe(options))  # fmt: skip
-                for mission in range(args.missions):
-                    if mission:
-                        service.core = FleetSimulatorCore(scenario, "lockstep")
-                    if service.run_mission() is None:
-                        break
-                if args.until_done:
+                log.info("%s, a fleet of %d, %s (%s)", scenario.name, len(service.links),
+                         service.mode, describe(options))  # fmt: skip
+                service.serve(
+                    args.missions,
+                    scenario_goals=not args.no_scenario_goal,
+                    until_done=args.until_done,
+                )
+                if args.until_done and not shutdown.is_set():
                     time.sleep(FLUSH_S)
-                else:
-                    shutdown.wait()
         finally:
             service.close()
     return 0
@@ -274,8 +279,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 def _setup(args: argparse.Namespace) -> tuple[BusOptions, object]:
     """Bus options and the scenario, every problem found now, as one line."""
-    from sim.scenario import ScenarioError, build_fleet, build_world, randomized_phases
-    from sim.scenario.errors import MISSING
+    from sim.scenario import build_fleet, build_world, randomized_phases
     from sim.shipped import load_named_scenario
 
     options = options_from_args(args)
@@ -283,14 +287,6 @@ def _setup(args: argparse.Namespace) -> tuple[BusOptions, object]:
     if args.phase_seed is not None:
         scenario = randomized_phases(scenario, args.phase_seed)
     if scenario.is_fleet:
-        for option, given in (("--realtime", args.realtime),
-                              ("--no-scenario-goal", args.no_scenario_goal)):  # fmt: skip
-            if given:
-                raise ScenarioError(
-                    str(args.scenario), "robots", MISSING,
-                    f"a fleet scenario runs in lockstep with its goals: {option} is not "
-                    "available for fleets yet",
-                )  # fmt: skip
         build_fleet(scenario)
     else:
         build_world(scenario)

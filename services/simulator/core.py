@@ -154,8 +154,11 @@ class SimulatorCore:
         return self.world.time_s
 
     def tick_time_s(self, tick: int) -> float:
-        """Simulated time at which tick ``tick`` begins (``k · dt``, as the world counts it)."""
-        return self.world.start_time_s + tick * self.control_period_s
+        """Simulated time at which tick ``tick`` of this mission's run of ticks begins
+        (``k · dt`` for a single robot; in a fleet a robot's ticks stand while it has no
+        mission and the world goes on, so it is counted back from the current tick)."""
+        steps_before = self.world_steps - (self.tick - tick)
+        return self.world.start_time_s + steps_before * self.control_period_s
 
     @property
     def at_rest(self) -> bool:
@@ -280,6 +283,16 @@ class SimulatorCore:
         applied is not applied again (the last one holds until it times out).
         A final status ends the mission.  True once the mission is over.
         """
+        if self.take_latest(command, status):
+            return True
+        self.world.advance()
+        return self.after_step()
+
+    def take_latest(self, command: VelocityCommand | None, status: NavigationStatus | None) -> bool:
+        """Realtime's first half (a fleet takes every robot's before stepping them all): a
+        final status ends the mission (True: no step); else the newest command, if not
+        applied yet, is given to the base with its tick's time (the last one holds until
+        it times out), or the tick counts as missed."""
         if self.done:
             return True
         if status is not None:
@@ -293,12 +306,11 @@ class SimulatorCore:
         )
         if fresh:
             assert command is not None
-            self.world.step(command.v_mps, command.w_rps, self.tick_time_s(command.tick))
+            self.world.receive(command.v_mps, command.w_rps, self.tick_time_s(command.tick))
             self._applied_command_tick = command.tick
         else:
             self.missed_ticks += 1
-            self.world.step_without_command()
-        return self.after_step()
+        return False
 
     def end_before_start(self, status: NavigationStatus) -> bool:
         """End the mission on a final status answering the probe (the current tick, not
@@ -328,6 +340,11 @@ class SimulatorCore:
         else:
             self.reason = status.reason or status.status
         return True
+
+    def stood(self) -> None:
+        """The world stepped while this robot had no mission (a fleet's robot between
+        goals): its tick stands, so its local planner sees its ticks follow on."""
+        self.world_steps += 1
 
     def after_step(self) -> bool:
         """Count the step the world just took; True once the mission is over (collision,

@@ -3,12 +3,14 @@
 Each robot keeps the single-robot core's bookkeeping (its tick, trajectory, figures,
 time limit and outcome); the worlds they step are members of one
 :class:`sim.fleet.Fleet`, so every robot senses the others and can run into them.
-Lockstep for the fleet (:meth:`FleetSimulatorCore.apply`): every running robot's
-answer to the tick is taken first (a final status ends that robot's mission), then
-the whole fleet steps one period, then each robot that stepped counts its step.  A
-robot whose mission is over stays in the world, braking to rest: an obstacle to the
-others.  A contact between two robots ends both missions, ``collision with robot
-NAME``.  The fleet's mission is over when every robot's is.
+One period for the fleet (:meth:`FleetSimulatorCore.apply`, lockstep or realtime):
+every running robot's answer is taken first (a final status ends that robot's
+mission), then the whole fleet steps one period, then each robot that stepped counts
+its step.  A robot whose mission is over stays in the world, braking to rest: an
+obstacle to the others; its tick stands until its next mission
+(:meth:`FleetSimulatorCore.begin_mission`, a goal at runtime), so each robot's ticks
+follow on for its local planner.  A contact between two robots ends both missions,
+``collision with robot NAME``.  The fleet's mission is over when every robot's is.
 """
 
 from __future__ import annotations
@@ -85,19 +87,32 @@ class FleetSimulatorCore:
         self.robots[name].end_on(status)
         self._settle(name)
 
-    def apply(self, answers: Mapping[str, Answer]) -> bool:
-        """One lockstep period for the fleet (see the module docstring); True once every
-        robot's mission is over."""
+    def begin_mission(self, name: str, goal_id: str) -> None:
+        """Robot ``name``'s next mission (a goal) from where it stands, in the same world;
+        the others go on."""
+        self.robots[name].begin_mission(goal_id)
+        for kept in (self._outcomes, self._trajectories, self._ended_by_robot):
+            kept.pop(name, None)
+
+    def apply(self, answers: Mapping[str, Answer], *, latest: bool = False) -> bool:
+        """One period for the fleet (see the module docstring): each answer is the
+        command and status of the robot's tick (lockstep), or with ``latest`` the newest
+        of each (realtime, :meth:`SimulatorCore.take_latest`); True once every robot's
+        mission is over."""
         stepping = []
         for name, core in self.robots.items():
             if core.done:
                 continue
             command, status = answers.get(name, (None, None))
-            if core.take_answer(command, status):
+            taken = core.take_latest if latest else core.take_answer
+            if taken(command, status):
                 self._settle(name)
             else:
                 stepping.append(name)
         self.fleet.step({})
+        for name, core in self.robots.items():
+            if name not in stepping:
+                core.stood()  # between missions: its tick stands, its world went on
         for name in stepping:
             core = self.robots[name]
             core.after_step()

@@ -9,6 +9,7 @@ does, or when a new goal preempts it (see :mod:`services.simulator.__main__`).
 from __future__ import annotations
 
 import logging
+import threading
 import time
 from typing import TYPE_CHECKING
 
@@ -116,9 +117,35 @@ def run_lockstep(service: SimulatorService, core: SimulatorCore) -> None:
         mailbox.forget_below(core.tick)
 
 
+class WallClock:
+    """Realtime's schedule: a tick every ``period_s`` of wall time.  A simulator that fell
+    more than a period behind (frozen, or starved of CPU) starts the schedule again from
+    now instead of racing through the missed ticks (counted in ``stats["late_restarts"]``)."""
+
+    def __init__(self, period_s: float, shutdown: threading.Event, stats: dict[str, int]) -> None:
+        self.period_s = period_s
+        self.shutdown = shutdown
+        self.stats = stats
+        self.stats.setdefault("late_restarts", 0)
+        self._next_tick_at = time.perf_counter()
+
+    def wait_next(self, tick: int) -> bool:
+        """Sleep until the next tick is due (after tick ``tick`` went out); False on
+        shutdown."""
+        self._next_tick_at += self.period_s
+        delay = self._next_tick_at - time.perf_counter()
+        if delay < -self.period_s:
+            self.stats["late_restarts"] += 1
+            log.warning(
+                "tick %d: %.2f s behind the wall clock; the schedule starts again now",
+                tick, -delay,
+            )  # fmt: skip
+            self._next_tick_at, delay = time.perf_counter(), 0.0
+        return not (delay > 0 and self.shutdown.wait(delay))
+
+
 def run_realtime(service: SimulatorService, core: SimulatorCore) -> None:
-    period_s = core.control_period_s / service.speed
-    next_tick_at = time.perf_counter()
+    clock = WallClock(core.control_period_s / service.speed, service.shutdown, service.stats)
     arrivals = service.mailbox.planner_arrivals
     idle = service.mailbox.idle_count
     while not service.shutdown.is_set():
@@ -135,16 +162,7 @@ def run_realtime(service: SimulatorService, core: SimulatorCore) -> None:
         if msgs is None:
             return
         service.publish_tick(msgs)
-        next_tick_at += period_s
-        delay = next_tick_at - time.perf_counter()
-        if delay < -period_s:  # frozen or starved: no burst of ticks to catch up
-            service.stats["late_restarts"] += 1
-            log.warning(
-                "tick %d: %.2f s behind the wall clock; the schedule starts again now",
-                core.tick, -delay,
-            )  # fmt: skip
-            next_tick_at, delay = time.perf_counter(), 0.0
-        if delay > 0 and service.shutdown.wait(delay):
+        if not clock.wait_next(core.tick):
             return
         for unrecorded in service.mailbox.take_unrecorded():
             core.record_status(unrecorded)
@@ -156,4 +174,4 @@ def run_realtime(service: SimulatorService, core: SimulatorCore) -> None:
         service.mailbox.forget_below(core.tick)
 
 
-__all__ = ["run_lockstep", "run_realtime"]
+__all__ = ["WallClock", "run_lockstep", "run_realtime"]

@@ -117,12 +117,3 @@ def test_antnav_up_starts_one_local_planner_per_robot_and_reports_the_fleet(
     topics = inspect_recording(tmp_path / "fleet.mcap").counts()
     for name in NAMES:  # every robot's topics are in the recording
         assert topics[f"antnav/{name}/cmd_vel"] > 100 and topics[f"antnav/{name}/outcome"] == 1
-
-
-def test_antnav_up_refuses_what_a_fleet_does_not_take_yet() -> None:
-    done = subprocess.run(
-        [sys.executable, "-m", "antnav.cli", "up", "--scenario", str(CROSSING), "--realtime",
-         "--no-record"],
-        cwd=REPO, capture_output=True, text=True, timeout=120,
-    )  # fmt: skip
-    assert done.returncode == 2 and "--realtime" in done.stderr and "Traceback" not in done.stderr
