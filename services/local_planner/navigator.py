@@ -38,6 +38,7 @@ of the heading before it reports ``reached``).
 
 from __future__ import annotations
 
+import functools
 import itertools
 import math
 from dataclasses import dataclass, field
@@ -73,6 +74,7 @@ from services.local_planner.behaviours.yielding import Yielding, all_at_rest
 from services.local_planner.config import DWAConfig, PlannerConfig, as_planner_config
 from services.local_planner.dwa import DWAPlanner, DWAResult
 from services.local_planner.free_space import escape_heading_rad, segment_has_room
+from services.local_planner.rollout import field_clearance_m
 from services.local_planner.tracking import NearestNodeTracker, SubgoalTracker, initial_heading
 
 NavStatus = Literal["following", "braking", "replanning", "recovering", "reached", "stuck"]
@@ -319,7 +321,12 @@ class Navigator:
         if self.recovery.active:
             slow_mps = self.config.navigator.resting_obstacles.max_speed_mps
             near_m = self.config.navigator.cooperation.near_m
-            if not all_at_rest(pose, moving, predicted, slow_mps, near_m):  # the DWA decides
+            # Anything moving that is not an announced robot: the DWA decides.  Announced
+            # robots (they predict this one) let the turn in place go on, not the back-off.
+            if not all_at_rest(pose, moving, None, slow_mps, near_m) or (
+                self.recovery.backing_off
+                and not all_at_rest(pose, moving, predicted, slow_mps, near_m)
+            ):
                 self.recovery.end()
             else:
                 field = self.planner.clearance_field(self.known_grid)
@@ -375,15 +382,15 @@ class Navigator:
         """No progress: replan and (recovery) turn away from the obstacle, or give way to a
         robot of higher priority (yielding), or give up as stuck."""
         if self.progress.stalled_out(pose):
-            return NavCommand(
-                0.0, 0.0, "stuck",
-                replan_reason=(
-                    f"no progress at ({pose.x:.2f}, {pose.y:.2f}) m after "
-                    f"{self.progress.stalls - 1} replans and recovery turns"
-                ),
-            )  # fmt: skip
+            stalls = self.progress.stalls - 1
+            why = f"no progress at ({pose.x:.2f}, {pose.y:.2f}) m after {stalls} replans"
+            return NavCommand(0.0, 0.0, "stuck", replan_reason=f"{why} and recovery turns")
         if self.yielding.start(pose, time_s, self._peers):
             return self._request_replan(pose, "no progress: giving way")
+        room = functools.partial(field_clearance_m, self.planner.clearance_field(self.known_grid))
+        toward = self._tracker.current_xy_m if self._tracker is not None else self.goal_xy()
+        if self.yielding.detour(pose, time_s, toward, self._resting, room, self.margin_m):
+            return self._request_replan(pose, "no progress: round a robot at rest")
         self.recovery.start(self.escape_heading_rad(pose.x, pose.y))
         return self._request_replan(pose, "no progress")
 

@@ -154,3 +154,25 @@ def test_a_door_crossed_both_ways_by_the_traditional_dwa_is_unlocked_by_giving_w
     assert all(r.collided_with is None for r in run.robots)
     yields = {r.name: r.navigator.yielding.yields for r in run.robots if r.navigator}
     assert sum(yields.values()) >= 1 and yields["w1"] == 0  # w1 is first: it never yields
+
+
+def test_a_robot_parked_in_a_passage_is_passed_on_the_side_with_room() -> None:
+    from common.robot import Pose
+    from services.local_planner.behaviours.yielding import Yielding
+
+    # Going north (+y) through a gap x in [31, 33]; a robot parked at (31.8, 60.6).
+    parked = MovingObstacleEstimate(31, 31.8, 60.6, 0.0, 0.0, "disc", 0.25)
+
+    def room(x: float, y: float) -> float:  # the gap's walls
+        return min(x - 31.0, 33.0 - x)
+
+    here = Pose(31.4, 60.0, math.pi / 2)
+    detour = Yielding(CooperationConfig())
+    assert detour.detour(here, 5.0, (31.5, 62.5), [parked], room, 0.35) and detour.detours == 1
+    target = detour.target(here, 5.5, 0.3)
+    assert target is not None and target[0] > 32.0  # east of it: the west side is the wall
+    far = MovingObstacleEstimate(32, 40.0, 40.0, 0.0, 0.0, "disc", 0.25)
+    assert not Yielding(CooperationConfig()).detour(here, 5.0, (31.5, 62.5), [far], room, 0.35)
+    assert not Yielding(CooperationConfig()).detour(
+        here, 5.0, (31.5, 62.5), [parked], lambda x, y: 0.1, 0.35
+    )  # no room on either side

@@ -40,6 +40,11 @@ class Recovery:
     def active(self) -> bool:
         return self.heading_rad is not None
 
+    @property
+    def backing_off(self) -> bool:
+        """In the back-off (the turn in place is over)."""
+        return self.from_xy is not None
+
     def start(self, heading_rad: float | None) -> None:
         """Begin with the turn toward ``heading_rad`` (None, or disabled: no recovery)."""
         self.end()
