@@ -94,6 +94,9 @@ MAP_QUERY_TIMEOUT_S = 1.0
 MAP_RETRY_S = 0.5
 SENSED_WAIT_S = 0.25
 """How long an odometry waits for the sensor reading of its tick (it normally came first)."""
+PEER_PLAN_WAIT_S = 0.25
+"""In lockstep, how long a tick waits for the fleet's plans of the tick before (see
+``PeerPlans.wait_for_tick``; late ones are counted as ``peer_plans_late``)."""
 WAITING_LOG_PERIOD_S = 5.0
 
 log = logging.getLogger("antnav.local_planner")
@@ -138,6 +141,7 @@ class LocalPlannerService(PlanAsking):
             "odometry_skipped": 0,
             "ticks_answered": 0,
             "ticks_answered_again": 0,
+            "peer_plans_late": 0,
             "errors": 0,
         }
         self._last_warning: dict[str, float] = {}
@@ -381,6 +385,13 @@ class LocalPlannerService(PlanAsking):
                 self.core.on_sensed(sensed)
             else:
                 log.warning("tick %d: no sensor reading; stepping with an empty one", odom.tick)
+        lockstep_fleet = self.clock_mode == "lockstep" and self.core.peers.enabled
+        if (
+            lockstep_fleet
+            and odom.tick > 0
+            and not self.core.peers.wait_for_tick(odom.tick - 1, PEER_PLAN_WAIT_S)
+        ):
+            self.stats["peer_plans_late"] += 1
         mission_before = self.core.mission
         decision = self.core.on_odometry(odom)
         if self.core.mission != mission_before:

@@ -176,3 +176,17 @@ def test_a_robot_parked_in_a_passage_is_passed_on_the_side_with_room() -> None:
     assert not Yielding(CooperationConfig()).detour(
         here, 5.0, (31.5, 62.5), [parked], lambda x, y: 0.1, 0.35
     )  # no room on either side
+
+
+def test_a_lockstep_planner_waits_for_the_plans_of_the_robots_still_announcing() -> None:
+    import threading
+
+    peers = PeerPlans(CooperationConfig(), "c", ("a", "b", "c"), 0.5, STEP_S)
+    peers.on_plan("a", straight_plan(tick=4, x0=0.0, v=0.5))
+    peers.on_plan("b", straight_plan(tick=3, x0=5.0, v=0.5))  # b stopped announcing at 3
+    assert peers.wait_for_tick(4, 0.0)  # a announced 4; b is not waited for
+    assert not peers.wait_for_tick(5, 0.05)  # a announced 4, not 5 yet
+    later = threading.Timer(0.05, peers.on_plan, ("a", straight_plan(tick=5, x0=0.1, v=0.5)))
+    later.start()
+    assert peers.wait_for_tick(5, 30.0)
+    later.join()

@@ -155,7 +155,9 @@ class PeerPlans:
         self._decel_mps2 = decel_mps2
         self._period_s = control_period_s
         self._plans: dict[str, list[PeerPlan]] = {}
-        self._lock = threading.Lock()  # the service hands plans in on Zenoh threads
+        self._heard: dict[str, int] = {}
+        """The newest tick each fleet robot announced (an empty announcement too)."""
+        self._lock = threading.Condition()  # the service hands plans in on Zenoh threads
         self.received = 0
         self.ignored = 0
         """Announcements of robots not in the fleet, of this robot itself, or empty."""
@@ -166,7 +168,14 @@ class PeerPlans:
 
     def on_plan(self, name: str, msg: LocalPlan) -> None:
         """Keep ``name``'s announcement (and the one before it: see :meth:`predict`)."""
-        if name == self.robot or name not in self._priority or not msg.poses:
+        if name == self.robot or name not in self._priority:
+            with self._lock:
+                self.ignored += 1
+            return
+        with self._lock:
+            self._heard[name] = max(self._heard.get(name, -1), msg.tick)
+            self._lock.notify_all()
+        if not msg.poses:
             with self._lock:
                 self.ignored += 1
             return
@@ -188,6 +197,18 @@ class PeerPlans:
         """Drop every announcement (a new world began)."""
         with self._lock:
             self._plans.clear()
+            self._heard.clear()
+
+    def wait_for_tick(self, tick: int, timeout_s: float) -> bool:
+        """Until every robot that announced tick ``tick - 1`` has announced ``tick`` too
+        (True), or ``timeout_s`` passed (False).  What a lockstep local planner does before
+        it steps tick ``tick + 1``, so that it predicts from the same plans as one process
+        does, whichever way the messages travelled.  A robot that stopped announcing (its
+        mission over, its planner gone) is waited for once, then no more."""
+        with self._lock:
+            return self._lock.wait_for(
+                lambda: all(t != tick - 1 for t in self._heard.values()), timeout=timeout_s
+            )
 
     def latest_before(self, name: str, tick: int) -> PeerPlan | None:
         """``name``'s newest announcement of a tick before ``tick``."""
