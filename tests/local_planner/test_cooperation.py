@@ -183,9 +183,9 @@ def test_a_lockstep_planner_waits_for_the_plans_of_the_robots_still_announcing()
 
     peers = PeerPlans(CooperationConfig(), "c", ("a", "b", "c"), 0.5, STEP_S)
     peers.on_plan("a", straight_plan(tick=4, x0=0.0, v=0.5))
-    peers.on_plan("b", straight_plan(tick=3, x0=5.0, v=0.5))  # b stopped announcing at 3
-    assert peers.wait_for_tick(4, 0.0)  # a announced 4; b is not waited for
-    assert not peers.wait_for_tick(5, 0.05)  # a announced 4, not 5 yet
+    peers.on_plan("b", straight_plan(tick=3, x0=5.0, v=0.5))  # b stops announcing at 3
+    assert not peers.wait_for_tick(4, 0.05)  # b announced 3, not 4: waited for, once
+    assert not peers.wait_for_tick(5, 0.05)  # a announced 4, not 5 yet; b no more
     later = threading.Timer(0.05, peers.on_plan, ("a", straight_plan(tick=5, x0=0.1, v=0.5)))
     later.start()
     assert peers.wait_for_tick(5, 30.0)
