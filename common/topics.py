@@ -116,6 +116,15 @@ def local_planner_service(robot: str) -> str:
     return "local_planner" if robot == DEFAULT_ROBOT else f"local_planner.{robot}"
 
 
+def global_planner_service(replica: str | None = None) -> str:
+    """The global planner's status name: ``global_planner`` for the only one,
+    ``global_planner.{replica}`` for one of several replicas on one ``{ns}/plan`` (each
+    also holds the shared ``global_planner`` token, the one clients trust)."""
+    if replica is None:
+        return "global_planner"
+    return f"global_planner.{validate_segment(replica, 'replica name')}"
+
+
 _RESERVED_ROBOT_NAMES = frozenset(
     {key.split("/")[0] for key, _ in SHARED_TOPICS.values()} | {"status", "alive"}
 )
@@ -306,6 +315,7 @@ __all__ = [
     "TOPIC_TYPES",
     "TopicError",
     "Topics",
+    "global_planner_service",
     "local_planner_service",
     "topic_name_for_key",
     "topic_name_for_type",

@@ -32,11 +32,16 @@ def query_plan(
 ) -> PlanReply:
     """Ask ``{ns}/plan``; the PlanResultMsg or PlanError answering ``request``, else None.
 
-    With ``planners``, only a reply from a holder of the global planner's token counts.
+    With ``planners``, only a reply from a holder of the global planner's token counts (any
+    of them: several replicas may hold it).  Every replica is asked (``ALL``; each answers
+    only its share, :mod:`services.global_planner.replicas`) and replies come as they arrive
+    (no consolidation), so the first one is taken without waiting for the other replicas.
     """
     replies = session.get(
         topics.plan,
         payload=encode(request),
+        target=zenoh.QueryTarget.ALL,
+        consolidation=zenoh.ConsolidationMode.NONE,
         timeout=timeout_s,
         congestion_control=QUERY_QOS.congestion_control,
         priority=QUERY_QOS.priority,
