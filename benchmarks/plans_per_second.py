@@ -149,6 +149,15 @@ class Client:
         self.holders = TokenHolders(self.session, self.topics, "global_planner")
         self.asked = 0
 
+    def wait_for_planners(self, count: int) -> None:
+        """Until this session sees ``count`` holders of the global planner's token (a reply
+        from one it has not seen yet would be refused, as the local planner does)."""
+        deadline = time.monotonic() + READY_TIMEOUT_S
+        while len(self.holders.zids) < count:
+            if time.monotonic() > deadline:
+                raise SystemExit(f"{self.name} saw {len(self.holders.zids)} of {count} planners")
+            time.sleep(0.01)
+
     def ask(self) -> tuple[bool, float]:
         """One plan with a new request id and seed: whether it came, and its round trip."""
         asked = PlanRequest(
@@ -193,7 +202,7 @@ def measure(
     lock = threading.Lock()
     opened = [Client(hub, f"c{k}", request) for k in range(clients)]
     for client in opened:
-        client.holders.wait(READY_TIMEOUT_S)
+        client.wait_for_planners(len(names))
     taken_before = [statuses.counter(name, "queries_taken") for name in names]
     start = threading.Barrier(clients)
     threads = [
@@ -216,11 +225,11 @@ def measure(
     return row
 
 
-def warm(hub: LocalHub, request: PlanRequest) -> None:
+def warm(hub: LocalHub, names: list[str], request: PlanRequest) -> None:
     """A few plans first (every replica's first plans, the first queries of a session)."""
     client = Client(hub, "warm-up", request)
     try:
-        client.holders.wait(READY_TIMEOUT_S)
+        client.wait_for_planners(len(names))
         for _ in range(WARM_UP_PLANS):
             client.ask()
     finally:
@@ -267,7 +276,7 @@ def main(argv: list[str] | None = None) -> int:
         statuses = Statuses(hub)
         for replicas in (int(r) for r in args.replicas.split(",")):
             with planners(hub, map_path, replicas, Path(folder) / f"r{replicas}") as names:
-                warm(hub, request)
+                warm(hub, names, request)
                 for clients in (int(c) for c in args.clients.split(",")):
                     rows.append(measure(hub, names, statuses, request, clients, args.seconds))
                     print(f"replicas {replicas}, clients {clients}: done", file=sys.stderr)

@@ -215,8 +215,14 @@ def test_a_replica_killed_mid_plan_loses_no_plan(replicas: Replicas) -> None:
     between attempts, replies only from the global planner's token holders); the replica
     that takes the long plan is killed once its status shows it planning; the next attempt
     is planned by the other one."""
-    planners = TokenHolders(replicas.session, replicas.topics, "global_planner")
-    assert planners.wait(WAIT_S)
+    both_seen = threading.Event()
+    planners = TokenHolders(
+        replicas.session,
+        replicas.topics,
+        "global_planner",
+        lambda zids: both_seen.set() if len(zids) == len(REPLICAS) else None,
+    )
+    assert both_seen.wait(WAIT_S)  # a reply from a holder not seen yet would be refused
     attempts: list[str] = []
     answers: list[PlanResultMsg] = []
 
