@@ -40,7 +40,6 @@ use: logged at most once a second per kind, never fatal).
 
 from __future__ import annotations
 
-import functools
 import logging
 import math
 import threading
@@ -68,13 +67,14 @@ from common.messages import (
     SensedObstaclesMsg,
     VelocityCommand,
 )
-from common.topics import Topics, local_planner_service
+from common.topics import Topics
 from services.local_planner.core import (
     LocalPlannerCore,
     LocalPlannerSettings,
     TickOutputs,
 )
 from services.local_planner.inbox import Event, Inbox
+from services.local_planner.peer_links import PeerLinks
 from services.local_planner.plan_asking import (
     FIRST_BACKOFF_S,
     FIRST_PLAN_PATIENCE_S,
@@ -94,9 +94,6 @@ MAP_QUERY_TIMEOUT_S = 1.0
 MAP_RETRY_S = 0.5
 SENSED_WAIT_S = 0.25
 """How long an odometry waits for the sensor reading of its tick (it normally came first)."""
-PEER_PLAN_WAIT_S = 0.25
-"""In lockstep, how long a tick waits for the fleet's plans of the tick before (see
-``PeerPlans.wait_for_tick``; late ones are counted as ``peer_plans_late``)."""
 WAITING_LOG_PERIOD_S = 5.0
 
 log = logging.getLogger("antnav.local_planner")
@@ -141,7 +138,6 @@ class LocalPlannerService(PlanAsking):
             "odometry_skipped": 0,
             "ticks_answered": 0,
             "ticks_answered_again": 0,
-            "peer_plans_late": 0,
             "errors": 0,
         }
         self._last_warning: dict[str, float] = {}
@@ -219,25 +215,7 @@ class LocalPlannerService(PlanAsking):
             ),
         ]
 
-        # The fleet's announced trajectories (navigator.cooperation), each only from the
-        # holder of that robot's local planner token; PeerPlans keeps two per robot.
-        self._peer_holders: list[TokenHolders] = []
-        if self.core.peers.enabled:
-            for peer in settings.fleet:
-                if peer == settings.robot:
-                    continue
-                holders = TokenHolders(session, topics, local_planner_service(peer))
-                self._peer_holders.append(holders)
-                self._subscribers.append(
-                    TypedSubscriber(
-                        session,
-                        Topics(topics.namespace, peer).local_plan,
-                        LocalPlan,
-                        functools.partial(self.core.on_peer_plan, peer),
-                        counters=counters,
-                        senders=holders,
-                    )
-                )
+        self.peer_links = PeerLinks(session, topics, self.core, counters)
 
     def _on_clock(self, msg: ClockTick) -> None:
         self.clock_mode = msg.mode
@@ -259,6 +237,7 @@ class LocalPlannerService(PlanAsking):
             "goals_received": core.goals_received,
             "goals_repeated": core.goals_repeated,
             "goals_replaced": self.inbox.goals_replaced,
+            "peer_plans_late": self.peer_links.late,
         }
         return {**self.counters.as_status_counters(), **self.stats, **extra}
 
@@ -385,13 +364,7 @@ class LocalPlannerService(PlanAsking):
                 self.core.on_sensed(sensed)
             else:
                 log.warning("tick %d: no sensor reading; stepping with an empty one", odom.tick)
-        lockstep_fleet = self.clock_mode == "lockstep" and self.core.peers.enabled
-        if (
-            lockstep_fleet
-            and odom.tick > 0
-            and not self.core.peers.wait_for_tick(odom.tick - 1, PEER_PLAN_WAIT_S)
-        ):
-            self.stats["peer_plans_late"] += 1
+        self.peer_links.wait(odom.tick, self.clock_mode)  # lockstep: the plans of the tick before
         mission_before = self.core.mission
         decision = self.core.on_odometry(odom)
         if self.core.mission != mission_before:
@@ -452,8 +425,9 @@ class LocalPlannerService(PlanAsking):
             self.nav_pub.publish(outputs.status)
 
     def close(self) -> None:
-        for holders in (self.simulator, self.map_servers, self.planners, *self._peer_holders):
+        for holders in (self.simulator, self.map_servers, self.planners):
             holders.undeclare()
+        self.peer_links.close()
         for subscriber in self._subscribers:
             subscriber.undeclare()
         for publisher in (self.cmd_pub, self.plan_pub, self.nav_pub):

@@ -108,16 +108,18 @@ def test_through_a_fleet_profiles_hub_a_robots_planner_is_heard_on_its_keys_only
                 simulator.declare_subscriber(
                     key, lambda s: got.append((str(s.key_expr), s.payload.to_bytes()))
                 )
-            time.sleep(0.2)  # the subscribers' declarations reach the publishers
-            planner_r1.put(r3.cmd_vel, b"r1 on r3")  # not its robot: denied
-            group.put(r3.cmd_vel, b"group on r3")  # r3 is not in the group: denied
-            planner_r1.put(r1.cmd_vel, b"r1 on r1")
-            group.put(r1.cmd_vel, b"group on r1")
+            allowed = {(r1.cmd_vel, b"r1 on r1"), (r1.cmd_vel, b"group on r1")}
             deadline = time.monotonic() + WAIT_S
-            while len(got) < 2 and time.monotonic() < deadline:
-                time.sleep(0.02)
-            time.sleep(0.2)  # a denied put, had it passed, came first
-    assert got == [(r1.cmd_vel, b"r1 on r1"), (r1.cmd_vel, b"group on r1")]
+            while not allowed <= set(got) and time.monotonic() < deadline:
+                # again and again: the subscribers' declarations may reach the publishers
+                # late on a busy machine; two sessions' puts keep no order between them
+                planner_r1.put(r3.cmd_vel, b"r1 on r3")  # not its robot: denied
+                group.put(r3.cmd_vel, b"group on r3")  # r3 is not in the group: denied
+                planner_r1.put(r1.cmd_vel, b"r1 on r1")
+                group.put(r1.cmd_vel, b"group on r1")
+                time.sleep(0.25)
+            time.sleep(0.2)  # a denied put, had it passed, is in by now
+    assert set(got) == allowed
 
 
 def test_the_command_line_writes_a_fleets_profile(tmp_path: Path) -> None:
