@@ -34,22 +34,15 @@ import argparse
 import contextlib
 import queue
 import sys
-import tempfile
 import time
 from collections.abc import Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from antnav.errors import EXIT_NO_RESULT, EXIT_OK, CliError
+from antnav.errors import EXIT_BAD_INPUT, EXIT_NO_RESULT, EXIT_OK, CliError
 from antnav.launcher import Deployment, ServiceProcess, default_log_dir
 from antnav.navigate_command import resolve_scenario
-from antnav.up_fleet import (
-    PLANNER_GROUP,
-    FleetOutcomes,
-    check_fleet_arguments,
-    planner_processes,
-    ready_names,
-)
+from antnav.up_fleet import FleetOutcomes, check_fleet_arguments, planner_processes, ready_names
 from antnav.up_outcome import mission_result, print_result
 from antnav.up_recording import (
     RECORDER_ERROR_PREFIX,
@@ -58,13 +51,13 @@ from antnav.up_recording import (
     recording_failed,
     remove_if_empty,
 )
+from antnav.up_secure import secure_profile
 from common.arguments import positive_int
 
 if TYPE_CHECKING:
     import zenoh
 
     from common.messages import MissionOutcome, NavigationStatus
-    from common.security import SecureProfile
     from common.topics import Topics
 
 DEFAULT_SCENARIO = "paper-20x20-dynamic"
@@ -174,7 +167,7 @@ def _keeps_running(args: argparse.Namespace) -> bool:
 
 
 def run(args: argparse.Namespace) -> int:
-    from common.bus import TokenHolders, TypedSubscriber, open_local_hub
+    from common.bus import BusError, TokenHolders, TypedSubscriber, open_local_hub
     from common.messages import MissionOutcome, NavigationStatus
     from sim.scenario import ScenarioError, load_scenario
 
@@ -200,11 +193,14 @@ def run(args: argparse.Namespace) -> int:
             stack.callback(remove_if_empty, record)
         robots = [spec.name for spec in scenario.fleet()] if scenario.is_fleet else []
         processes = planner_processes(robots, args.robots_per_process)
-        profile = _secure_profile(args, stack, robots, processes)
+        profile = secure_profile(args, stack, processes)
         router_config = None if profile is None else str(profile.router_config)
-        hub = stack.enter_context(
-            open_local_hub(namespace=args.namespace, port=args.port, config_file=router_config)
-        )
+        try:
+            hub = stack.enter_context(
+                open_local_hub(namespace=args.namespace, port=args.port, config_file=router_config)
+            )
+        except BusError as err:  # a port taken or out of range
+            raise CliError("no_bus", f"antnav up: {err}", EXIT_BAD_INPUT) from None
         topics = hub.bus.topics
         own_args = service_arguments(args, scenario_path, record, robots)
         if profile is not None:
@@ -307,31 +303,6 @@ def _serve_goals(
         served.append(outcome)
         _say(args, f"antnav up: goal {outcome.goal_id}: {outcome.reason}")
     return served
-
-
-def _secure_profile(
-    args: argparse.Namespace,
-    stack: contextlib.ExitStack,
-    robots: Sequence[str] = (),
-    processes: dict[str, list[str]] | None = None,
-) -> SecureProfile | None:
-    """With ``--secure``: a fresh profile in a private folder removed after the run.
-
-    The hub (the launcher's own session, which the ACL does not filter)
-    enforces it; each service joins with its own user's config: a fleet's local
-    planner process as ``local_planner.{name}``, or one hosting several robots as its
-    own user with their rights (:func:`common.security.service_rights`).
-    """
-    if not args.secure:
-        return None
-    from common.security import write_secure_profile
-
-    groups = {name: hosted for name, hosted in (processes or {}).items()
-              if name.startswith(f"{PLANNER_GROUP}.")}  # fmt: skip
-    folder = stack.enter_context(tempfile.TemporaryDirectory(prefix="antnav-secure-"))
-    return write_secure_profile(
-        Path(folder) / "profile", namespace=args.namespace, robots=robots, planner_groups=groups
-    )
 
 
 def _wait_ready(

@@ -57,8 +57,10 @@ world, on one clock, lockstep or ``--realtime``; goals at runtime address one ro
 counters plus ``tick``, ``missed_ticks``, ``missions``, ``resent_ticks``,
 ``goals_resent`` (the active goal sent again because the local planner answered
 ``idle``: it lost the goal, e.g. while it reconnected), ``ticks_without_planner``
-(lockstep: stepped while the local planner was gone) and ``late_restarts``
-(realtime: schedules started again after a stall).
+(lockstep: stepped while the local planner was gone), ``late_restarts``
+(realtime: schedules started again after a stall) and ``cmd_interval_p50_ms`` /
+``cmd_interval_p99_ms`` (wall time between two velocity commands of a mission as they
+arrived, :mod:`services.simulator.pacing`; a fleet's per robot, ``...:NAME``).
 
 A restarted simulator starts the scenario again from its start (nothing of the
 world survives a crash); the local planner, which forgot the old mission when

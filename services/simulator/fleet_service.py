@@ -95,7 +95,9 @@ class FleetSimulatorService:
         self._idle_published_at = -math.inf
 
     def status_counters(self) -> dict[str, int]:
-        return {**self.counters.as_status_counters(), **self.stats,
+        pacing = {key: value for name, link in self.links.items()
+                  for key, value in link.pacing_counters(f":{name}").items()}  # fmt: skip
+        return {**self.counters.as_status_counters(), **self.stats, **pacing,
                 "tick": self.core.fleet.steps, "robots": len(self.links)}  # fmt: skip
 
     # --- what the simulator serves -----------------------------------------------------
@@ -210,6 +212,7 @@ class FleetSimulatorService:
         else:
             for name, goal in goals.items():
                 self.links[name].mailbox.activate(goal)
+                self.links[name].pacing.pause()
 
     def _handshake(
         self, goals: dict[str, NavigationGoal], *, announce: bool
@@ -222,6 +225,7 @@ class FleetSimulatorService:
         seen = {name: self.links[name].mailbox.ready_count for name in goals}
         for name, goal in goals.items():
             self.links[name].mailbox.activate(goal)
+            self.links[name].pacing.pause()
         self.publish_ticks(probes)
         pending = dict(goals) if announce else {}
         deadline = time.monotonic() + self.first_deadline_s
@@ -338,6 +342,7 @@ class FleetSimulatorService:
                 link.truth_pub.publish(core.ground_truth())
                 outcome = self.core.outcome(name)
                 link.outcome_pub.publish(outcome)
+                link.pacing.pause()
                 if outcome.goal_id:
                     self.goal_outcomes += 1
                 link.mailbox.end_active()

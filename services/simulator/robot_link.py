@@ -27,6 +27,7 @@ from common.messages import (
 from common.topics import Topics, local_planner_service
 from services.simulator.core import FINAL_STATUSES, Answer, TickMessages
 from services.simulator.mailbox import Mailbox
+from services.simulator.pacing import CommandPacing
 
 
 class RobotLink:
@@ -48,19 +49,35 @@ class RobotLink:
         self.odom_pub = Publisher(session, topics.odom, Odometry, counters=counters)
         self.outcome_pub = Publisher(session, topics.outcome, MissionOutcome, counters=counters)
         self.goal_pub = Publisher(session, topics.goal, NavigationGoal, counters=counters)
+        self.pacing = CommandPacing()
+        """When its commands arrive (the status's ``cmd_interval_*_ms``)."""
         self.planners = TokenHolders(session, topics, self.planner_service, self.mailbox.on_holders)
         self.subscribers: list[
             TypedSubscriber[VelocityCommand]
             | TypedSubscriber[NavigationStatus]
             | TypedSubscriber[NavigationGoal]
         ] = [
-            TypedSubscriber(session, topics.cmd_vel, VelocityCommand, self.mailbox.on_command,
+            TypedSubscriber(session, topics.cmd_vel, VelocityCommand, self._on_command,
                             counters=counters, senders=self.planners),
             TypedSubscriber(session, topics.nav_status, NavigationStatus, self.mailbox.on_status,
                             counters=counters, senders=self.planners),
             TypedSubscriber(session, topics.goal, NavigationGoal, self.mailbox.on_goal,
                             counters=counters),
         ]  # fmt: skip
+
+    def _on_command(self, msg: VelocityCommand) -> None:
+        self.mailbox.on_command(msg)  # raises for an implausible one: not counted
+        self.pacing.on_command()
+
+    def pacing_counters(self, suffix: str = "") -> dict[str, int]:
+        """``cmd_interval_p50_ms`` and ``..._p99_ms`` (+ ``suffix``), once two commands
+        of a mission came."""
+        counters = {}
+        for name, fraction in (("p50", 0.5), ("p99", 0.99)):
+            value = self.pacing.percentile_ms(fraction)
+            if value is not None:
+                counters[f"cmd_interval_{name}_ms{suffix}"] = value
+        return counters
 
     def publish_tick(self, msgs: TickMessages, clock: Publisher[ClockTick] | None) -> None:
         """Sensed, ground truth, clock (when given: a fleet publishes it once, with its

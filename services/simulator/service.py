@@ -81,7 +81,8 @@ class SimulatorService:
     def status_counters(self) -> dict[str, int]:
         core = self.core
         extra = {"tick": core.tick, "missed_ticks": core.missed_ticks} if core else {}
-        return {**self.counters.as_status_counters(), **self.stats, **extra}
+        pacing = self.link.pacing_counters()
+        return {**self.counters.as_status_counters(), **self.stats, **extra, **pacing}
 
     def publish_tick(self, msgs: TickMessages) -> None:
         """Sensed, ground truth, clock, odometry: the protocol's order."""
@@ -167,6 +168,7 @@ class SimulatorService:
         ``announce``), then the tick loop, then the outcome."""
         seen = self.mailbox.ready_count
         self.mailbox.activate(goal)
+        self.link.pacing.pause()
         self.answer_ms.clear()
         began = time.perf_counter()
         probe = core.tick_messages()
@@ -223,6 +225,7 @@ class SimulatorService:
         self.link.truth_pub.publish(core.ground_truth())
         outcome = core.outcome()
         self.link.outcome_pub.publish(outcome)
+        self.link.pacing.pause()
         self.mailbox.end_active()
         return outcome
 

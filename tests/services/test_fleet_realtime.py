@@ -61,12 +61,17 @@ def test_in_realtime_every_robot_is_stepped_on_the_wall_clock_and_reaches(
 ) -> None:
     hub, outcomes, stack = fleet
     west_odom = _odometry(hub, stack, "west")
+    statuses = stack.enter_context(
+        collect(hub.session, hub.bus.topics.status("simulator"), ServiceStatus)
+    )
     stack.enter_context(
         run_service(
             "services.simulator", ["--scenario", str(CROSSING), "--realtime", "--until-done"], hub
         )
     )
     _reached(outcomes, NAMES)
+    paced = statuses.wait_for(lambda m: "cmd_interval_p99_ms:west" in m[-1].counters, WAIT_S)
+    assert all(f"cmd_interval_p50_ms:{name}" in paced[-1].counters for name in NAMES)
     stamps = [o.stamp.sec + o.stamp.nsec * 1e-9 for o in west_odom.messages]
     ticks = [o.tick for o in west_odom.messages]
     assert ticks == sorted(ticks) and len(set(ticks)) > 100  # one odometry per period
@@ -197,11 +202,17 @@ def test_antnav_up_runs_a_secure_realtime_fleet_with_two_robots_per_process(
     assert set(result["exit_codes"].values()) == {0}
 
 
-def test_antnav_up_refuses_robots_per_process_for_a_single_robot_scenario() -> None:
+@pytest.mark.parametrize(
+    ("option", "value", "scenario"),
+    [("--robots-per-process", "2", "sample-small"), ("--port", "76416", str(CROSSING))],
+)
+def test_antnav_up_refuses_an_option_it_cannot_use_in_one_line(
+    option: str, value: str, scenario: str
+) -> None:
     done = subprocess.run(
-        [sys.executable, "-m", "antnav.cli", "up", "--scenario", "sample-small",
-         "--robots-per-process", "2", "--no-record"],
+        [sys.executable, "-m", "antnav.cli", "up", "--scenario", scenario, option, value,
+         "--no-record"],
         cwd=REPO, capture_output=True, text=True, timeout=120,
     )  # fmt: skip
-    assert done.returncode == 2 and "--robots-per-process" in done.stderr
+    assert done.returncode == 2 and option.lstrip("-").split("-")[0] in done.stderr, done.stderr
     assert "Traceback" not in done.stderr
