@@ -8,7 +8,8 @@ each), started with :class:`antnav.launcher.Deployment`.  Each client is a threa
 client session of its own that asks plans one after the other the way the local planner
 does (:func:`services.local_planner.plan_queries.query_plan`, replies only from the
 ``global_planner`` token's holders, 10 s per attempt), each with a new request id and seed,
-from the map's first free cell to its last, for ``--seconds``.
+from the map's first free cell to its last, for ``--seconds`` (client k starting k × 10 ms
+late: see :data:`STAGGER_S`).
 
 The table: plans answered per second (all clients together), each plan's round trip
 (p50 / p99), attempts that got no plan, and the share each replica planned (its status's
@@ -56,6 +57,10 @@ READY_TIMEOUT_S = 120.0
 PLAN_TIMEOUT_S = 10.0
 """One attempt's wait (the local planner's default ``--plan-timeout-s``)."""
 WARM_UP_PLANS = 10
+STAGGER_S = 0.01
+"""Client k asks its first plan k × 10 ms after the row starts: 16 first queries in the same
+millisecond lost most of them on the way (plan queries are droppable, express, 0.2 ms of
+wait: common/qos.py), each costing a 10 s timeout, with one replica as with two."""
 
 
 @dataclass
@@ -172,10 +177,18 @@ class Client:
         reply = query_plan(self.session, self.topics, asked, PLAN_TIMEOUT_S, self.holders)
         return isinstance(reply, PlanResultMsg), time.perf_counter() - began
 
-    def run(self, start: threading.Barrier, seconds: float, row: Row, lock: threading.Lock) -> None:
-        """Plans for ``seconds`` from the moment every client is ready."""
+    def run(
+        self,
+        start: threading.Barrier,
+        delay_s: float,
+        seconds: float,
+        row: Row,
+        lock: threading.Lock,
+    ) -> None:
+        """Plans from ``delay_s`` after every client is ready until ``seconds`` after that."""
         start.wait()
         stop_at = time.monotonic() + seconds
+        time.sleep(delay_s)
         while time.monotonic() < stop_at:
             planned, took_s = self.ask()
             with lock:
@@ -206,7 +219,8 @@ def measure(
     taken_before = [statuses.counter(name, "queries_taken") for name in names]
     start = threading.Barrier(clients)
     threads = [
-        threading.Thread(target=client.run, args=(start, seconds, row, lock)) for client in opened
+        threading.Thread(target=client.run, args=(start, k * STAGGER_S, seconds, row, lock))
+        for k, client in enumerate(opened)
     ]
     for thread in threads:
         thread.start()
