@@ -16,6 +16,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import logging
+import os
 import sys
 import threading
 import time
@@ -51,7 +52,14 @@ def run(
     if len(settings) == 1:
         own = dataclasses.replace(options, robot=settings[0].robot)
         return serve_robot(args, own, settings[0], shutdown, lambda: _warm_up(settings))
-    return _serve_robots(args, options, settings, shutdown)
+    code = _serve_robots(args, options, settings, shutdown)
+    # Every robot's thread has ended and closed its session.  Leave without the
+    # interpreter's finalisation: with several Zenoh sessions in one process it could
+    # abort ("FATAL: exception not rethrown", exit -6) while a runtime thread unwinds.
+    logging.shutdown()
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(code)
 
 
 def _warm_up(settings: Sequence[LocalPlannerSettings]) -> None:
