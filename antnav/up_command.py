@@ -63,6 +63,9 @@ if TYPE_CHECKING:
 DEFAULT_SCENARIO = "paper-20x20-dynamic"
 READY_TIMEOUT_S = 120.0
 """Cold numba caches compile for a while on a fresh clone; warm starts take seconds."""
+READY_TIMEOUT_PER_PROCESS_S = 8.0
+"""And longer for each process beyond the five: every one compiles its kernels (cold, 32
+local planner processes on 2 cores took 190 s)."""
 EXIT_RECORDING_FAILED = 4
 """Exit status when the goal was reached but the recording failed (``recording_error``)."""
 
@@ -317,7 +320,8 @@ def _wait_ready(
     recorder that stopped because writing failed is a failed recording, not a failure."""
     from common.bus import ServicesNotReadyError, wait_for_services
 
-    deadline = time.monotonic() + READY_TIMEOUT_S
+    extra = max(0, len(deployment.services) - 5) * READY_TIMEOUT_PER_PROCESS_S
+    deadline = time.monotonic() + READY_TIMEOUT_S + extra
     while True:
         dead = deployment.crashed()
         for service in [s for s in dead if recording_failed(s)]:
