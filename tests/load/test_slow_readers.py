@@ -82,7 +82,10 @@ def disturber(run: FaultRun, *args: str) -> Iterator[None]:
 
 def tokens_lost(run: FaultRun, since: float) -> list[str]:
     """Services whose token went after ``since`` (none may, with every process alive),
-    but the simulator's once the last outcome is in (``--until-done``: it exits then)."""
+    but the simulator's once the last outcome is in or it exited 0 (``--until-done``: it
+    exits after the outcome; under a flood the outcome may reach this test after the
+    token's going does)."""
+    simulator_done = run.service("simulator").exit_code() == 0
     with run.changed:
         done_s = run.outcomes.items[-1].wall_s if run.outcomes.items else math.inf
         return [
@@ -90,7 +93,7 @@ def tokens_lost(run: FaultRun, since: float) -> list[str]:
             for e in run.tokens
             if e.wall_s >= since
             and not e.alive
-            and not (e.service == "simulator" and e.wall_s >= done_s)
+            and not (e.service == "simulator" and (simulator_done or e.wall_s >= done_s))
         ]
 
 
