@@ -163,7 +163,8 @@ def test_a_sigkilled_writer_loses_at_most_its_last_half_second(tmp_path: Path) -
     finally:
         child.kill()
         child.wait()
-    written = [tuple(map(int, line.split())) for line in [first, *rest.splitlines()] if line]
+    lines = [line.split() for line in [first, *rest.splitlines()]]
+    written = [(int(seq), int(ns)) for seq, ns in (p for p in lines if len(p) == 2)]  # whole lines
     assert len(written) > 100
 
     summary = inspect_recording(path)
