@@ -27,14 +27,13 @@ import os
 import statistics
 from collections.abc import Sequence
 from dataclasses import dataclass
-from pathlib import Path
 from typing import TYPE_CHECKING
 
 import msgspec
 from tqdm import tqdm
 
 from antnav.claims.report import Machine, machine
-from antnav.errors import EXIT_OK, CliError
+from antnav.errors import EXIT_OK, CliError, output_folder
 
 if TYPE_CHECKING:
     from services.local_planner.config import DWAVariant, PlannerConfig
@@ -266,11 +265,7 @@ def run_ablation(args: argparse.Namespace) -> int:
     scenarios = [load(name) for name in names]  # every bad file before any run
     if args.count:
         scenarios += generated_scenarios([load(name) for name in args.bases], args.count)
-    out = Path(args.out)
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as err:  # fail before the long run, not after it
-        raise CliError("bad_output", f"cannot create output folder {out}: {err.strerror}") from None
+    out = output_folder(args.out)
     load_before = os.getloadavg()
     warm_up()
     worlds = [(randomized_phases(s, k), k) for s in scenarios for k in range(args.seeds)]

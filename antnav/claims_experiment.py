@@ -32,7 +32,6 @@ from __future__ import annotations
 
 import argparse
 import os
-from pathlib import Path
 
 import msgspec
 
@@ -74,7 +73,7 @@ from antnav.claims.verdicts import (
     sample,
     standard_error,
 )
-from antnav.errors import EXIT_OK, CliError
+from antnav.errors import EXIT_OK, CliError, output_folder
 
 
 def add_arguments(
@@ -110,11 +109,7 @@ def run_claims(args: argparse.Namespace) -> int:
     if args.seeds < 1:
         raise CliError("bad_argument", f"--seeds must be at least 1, got {args.seeds}")
     scenarios = [(key, load(key)) for key in args.scenarios]  # every bad file before any run
-    out = Path(args.out)
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as err:  # fail before the long run, not after it
-        raise CliError("bad_output", f"cannot create output folder {out}: {err.strerror}") from None
+    out = output_folder(args.out)
     load_before = os.getloadavg()
     warm_up()  # the planners' kernels and the DWA's, before anything is timed
     progress = not args.no_progress

@@ -18,7 +18,7 @@ from typing import TYPE_CHECKING
 
 from tqdm import tqdm
 
-from antnav.errors import EXIT_OK, CliError
+from antnav.errors import EXIT_OK, CliError, output_folder
 from antnav.navigate_command import PLANNERS, load, run_navigation, warm_up, write_plot
 
 if TYPE_CHECKING:
@@ -69,11 +69,7 @@ def run_dynamic(args: argparse.Namespace) -> int:
     if args.seeds < 1:
         raise CliError("bad_argument", f"--seeds must be at least 1, got {args.seeds}")
     scenarios = [(key, load(key)) for key in args.scenarios]  # every bad file before any run
-    out = Path(args.out)
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as err:  # fail before the long run, not after it
-        raise CliError("bad_output", f"cannot create output folder {out}: {err.strerror}") from None
+    out = output_folder(args.out)
     warm_up()
     results = [
         run_scenario(key, scenario, args.seeds, show_progress=not args.no_progress)

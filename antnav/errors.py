@@ -5,6 +5,7 @@ from __future__ import annotations
 import os
 import stat
 import sys
+from pathlib import Path
 
 import msgspec
 
@@ -21,6 +22,17 @@ class CliError(Exception):
         self.code = code
         self.message = message
         self.status = status
+
+
+def output_folder(path: str) -> Path:
+    """``path`` as a folder that exists (made if needed), or a ``bad_output`` CliError: an
+    experiment calls it before its long run, so a bad ``--out`` fails first, not last."""
+    out = Path(path)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        raise CliError("bad_output", f"cannot create output folder {out}: {err.strerror}") from None
+    return out
 
 
 def require_readable_file(path: str, code: str) -> None:

@@ -10,7 +10,7 @@ from pathlib import Path
 
 from tqdm import tqdm
 
-from antnav.errors import EXIT_OK, CliError
+from antnav.errors import EXIT_OK, CliError, output_folder
 from common.data import PAPER_MAPS, paper_map_path
 from common.grid import OccupancyGrid
 from common.map_formats import load_map
@@ -53,11 +53,7 @@ class MapRuns:
 def run_global(args: argparse.Namespace) -> int:
     if args.seeds < 1:
         raise CliError("bad_argument", f"--seeds must be at least 1, got {args.seeds}")
-    out = Path(args.out)
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as err:  # fail before the long run, not after it
-        raise CliError("bad_output", f"cannot create output folder {out}: {err.strerror}") from None
+    out = output_folder(args.out)
     warm_up_planner()
     results = [_run_map(size, args.seeds, show_progress=not args.no_progress) for size in args.maps]
     table = format_global_table(results, args.seeds)

@@ -35,7 +35,7 @@ from typing import TYPE_CHECKING
 import msgspec
 from tqdm import tqdm
 
-from antnav.errors import EXIT_OK, CliError
+from antnav.errors import EXIT_OK, CliError, output_folder
 from antnav.fleet_report import (
     MODES,
     FleetReport,
@@ -169,11 +169,7 @@ def run_fleet_experiment(args: argparse.Namespace) -> int:
     from antnav.navigate_command import warm_up
 
     scenarios = fleets(args.map, args.robots, args.seeds)
-    out = Path(args.out)
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as err:  # fail before the long run, not after it
-        raise CliError("bad_output", f"cannot create output folder {out}: {err.strerror}") from None
+    out = output_folder(args.out)
     load_before = os.getloadavg()
     warm_up()
     runner = RUNNERS[args.clock]
