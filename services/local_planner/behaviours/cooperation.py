@@ -115,20 +115,14 @@ def announced_rows(
     if not ahead.any():  # the whole announcement is past: where it ended, at rest
         return np.array(_leg_rows(np.zeros(1), xy[-1:], size_m, True))
     first = int(np.argmax(ahead))
-    start = _along(xy, np.array([0.0]))[0] if first == 0 else None
+    start = xy[0]  # stamped after now (a clock slightly ahead): it stands there until then
     if first > 0:  # where it is now, between two announced poses
         t0, t1 = times[first - 1], times[first]
-        f = -t0 / (t1 - t0)
-        start = xy[first - 1] + f * (xy[first] - xy[first - 1])
-    assert start is not None
+        start = xy[first - 1] + (-t0 / (t1 - t0)) * (xy[first] - xy[first - 1])
     route_xy = np.vstack([start, xy[first:]])
     route_t = np.concatenate([[0.0], times[first:]])
     rows = _leg_rows(route_t, route_xy, size_m, False)
-    speed = float(
-        np.hypot(*(route_xy[1] - route_xy[0])) / route_t[1]
-        if len(route_t) > 1 and route_t[1] > 0
-        else 0.0
-    )
+    speed = float(np.hypot(*(route_xy[1] - route_xy[0])) / route_t[1])  # route_t[1] > 0
     if speed > 1e-6 and decel_mps2 > 0.0:
         stop_s = speed / decel_mps2
         brake_t = np.linspace(0.0, stop_s, brake_legs + 1)
