@@ -171,10 +171,10 @@ def test_a_sigkilled_writer_loses_at_most_its_last_half_second(tmp_path: Path) -
     assert not summary.has_summary and not summary.has_footer
     recovered = list(iter_recorded(path))
     assert summary.recovered_messages == len(recovered) > 0
-    # What survived is exactly the first messages written, byte for byte.
-    assert [r.payload for r in recovered] == [b'{"seq":%d}' % seq for seq, _ in written][
-        : len(recovered)
-    ]
+    # What survived is exactly the first messages written (seq 0, 1, ...), byte for byte
+    # (the message of a line the kill cut may be among them).
+    assert [seq for seq, _ in written] == list(range(len(written)))
+    assert [r.payload for r in recovered] == [b'{"seq":%d}' % k for k in range(len(recovered))]
     lost = written[len(recovered) :]
     oldest_lost_age_s = (kill_ns - lost[0][1]) / 1e9 if lost else 0.0
     assert oldest_lost_age_s <= LOSS_BOUND_S, f"lost messages up to {oldest_lost_age_s:.3f} s old"

@@ -82,18 +82,20 @@ def disturber(run: FaultRun, *args: str) -> Iterator[None]:
 
 def tokens_lost(run: FaultRun, since: float) -> list[str]:
     """Services whose token went after ``since`` (none may, with every process alive),
-    but the simulator's once the last outcome is in or it exited 0 (``--until-done``: it
-    exits after the outcome; under a flood the outcome may reach this test after the
-    token's going does)."""
-    simulator_done = run.service("simulator").exit_code() == 0
+    but the simulator's once the last outcome is in, or its last going when it exited 0
+    (``--until-done``: it exits after the outcome; under a flood the outcome may reach this
+    test after the token's going does).  A going before that still counts."""
+    exited_0 = run.service("simulator").exit_code() == 0
     with run.changed:
         done_s = run.outcomes.items[-1].wall_s if run.outcomes.items else math.inf
+        simulator = [e for e in run.tokens if e.service == "simulator"]
+        exit_event = simulator[-1] if exited_0 and simulator and not simulator[-1].alive else None
         return [
             e.service
             for e in run.tokens
             if e.wall_s >= since
             and not e.alive
-            and not (e.service == "simulator" and (simulator_done or e.wall_s >= done_s))
+            and not (e.service == "simulator" and (e is exit_event or e.wall_s >= done_s))
         ]
 
 
