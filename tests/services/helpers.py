@@ -8,7 +8,7 @@ import sys
 import tempfile
 import threading
 from collections.abc import Callable, Iterator, Sequence
-from contextlib import contextmanager
+from contextlib import contextmanager, suppress
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Generic, TypeVar
@@ -70,6 +70,11 @@ def run_service(module: str, args: Sequence[str], hub: LocalHub) -> Iterator[Ser
         yield service
         failed = False
     finally:
+        if not failed and "--until-done" in args:
+            # it ends by itself once every outcome is out: a SIGTERM while it exits
+            # can meet the default handler again (exit -15)
+            with suppress(subprocess.TimeoutExpired):
+                process.wait(timeout=STOP_TIMEOUT_S)
         if process.poll() is None:
             process.send_signal(signal.SIGTERM)
         try:

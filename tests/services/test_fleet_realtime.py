@@ -13,6 +13,7 @@ keys, and the lockstep outcomes are those of a process per robot.
 
 from __future__ import annotations
 
+import functools
 import json
 import subprocess
 import sys
@@ -124,6 +125,12 @@ def test_without_scenario_goals_each_robot_stands_until_a_goal_comes_for_it(
     assert later.reached and later.goal_id == north["goal_id"]
 
 
+def counted_commands(name: str, namespace: str, statuses: list[ServiceStatus]) -> bool:
+    """Whether robot ``name``'s planner has reported over 100 commands published."""
+    service, key = local_planner_service(name), f"published:{namespace}/{name}/cmd_vel"
+    return any(s.service == service and s.counters.get(key, 0) > 100 for s in statuses)
+
+
 def test_one_local_planner_process_hosts_several_robots_as_separate_processes_would(
     tmp_path: Path,
 ) -> None:
@@ -176,9 +183,8 @@ def test_one_local_planner_process_hosts_several_robots_as_separate_processes_wo
             assert got.trajectory_length_m == pytest.approx(want.trajectory_length_m, abs=1e-9)
         reporting = {s.service for s in statuses.messages}
         assert set(planners) <= reporting  # each robot's own status
-        for name in NAMES:
-            answered = [s for s in statuses.messages if s.service == local_planner_service(name)]
-            assert answered[-1].counters.get(f"published:{namespace}/{name}/cmd_vel", 0) > 100
+        for name in NAMES:  # its status (twice a second) comes to count the whole mission
+            statuses.wait_for(functools.partial(counted_commands, name, namespace), WAIT_S)
     assert hosted.stderr().count("DWA kernels ready") == 1  # one warm-up for the process
 
 
