@@ -29,6 +29,7 @@ def build_parser() -> argparse.ArgumentParser:
         inspect_command,
         navigate_command,
         plan_command,
+        random_fleet_command,
         replay_command,
         up_command,
     )
@@ -56,6 +57,7 @@ def build_parser() -> argparse.ArgumentParser:
         ("up", up_command, "start every service as its own process and run a mission"),
         ("goal", goal_command, "send a running deployment a goal (or --cancel it)"),
         ("config", config_command, "print or check the local planner's configuration"),
+        ("random-fleet", random_fleet_command, "write a seeded random fleet scenario file"),
     ):
         sub_parser = sub.add_parser(name, help=text, allow_abbrev=False)
         module.add_arguments(sub_parser)

@@ -9,11 +9,13 @@ so both modes meet the same fleets:
 * ``cooperative``: :meth:`PlannerConfig.improved`;
 * ``anonymous``: the same with the ``cooperation`` addition off.
 
-``--clock lockstep`` (the only one yet) runs every robot in one process in lockstep
-(:func:`antnav.navigation.navigate_fleet`) and times the whole run.  The realtime figures
-(cmd_vel intervals and CPU per robot at 10 Hz) need realtime fleets over the bus: a
-realtime runner goes into :data:`RUNNERS` under ``realtime`` and fills
-:class:`antnav.fleet_report.RealtimeFigures`; the table and JSON already carry them.
+``--clock lockstep`` runs every robot in one process in lockstep
+(:func:`antnav.navigation.navigate_fleet`) and times the whole run.  ``--clock realtime``
+deploys each fleet as ``antnav up --realtime`` would (every service its own process, a
+local planner process per robot, or per ``--robots-per-process`` robots, the recorder
+on), at 10 Hz of the wall clock, and adds what only that measures
+(:class:`antnav.fleet_report.RealtimeFigures`): the cmd_vel interval per robot as the
+simulator saw the commands arrive, and the CPU of each robot's planner.
 
 Writes ``fleet.md`` (the table), ``fleet.json`` (:class:`antnav.fleet_report.FleetReport`)
 and ``fleet.png`` (wall ms per tick and makespan against fleet size) in ``--out``;
@@ -23,7 +25,9 @@ and ``fleet.png`` (wall ms per tick and makespan against fleet size) in ``--out`
 from __future__ import annotations
 
 import argparse
+import functools
 import json
+import math
 import os
 import statistics
 import sys
@@ -90,8 +94,12 @@ def add_arguments(experiments: argparse._SubParsersAction) -> None:  # type: ign
     )
     fleet.add_argument(
         "--clock", choices=sorted(RUNNERS), default="lockstep",
-        help="how the fleet runs: lockstep, every robot in one process (realtime fleets over "
-        "the bus are not there yet)",
+        help="lockstep: every robot in one process; realtime: antnav up --realtime, every "
+        "service its own process at 10 Hz (adds cmd_vel intervals and CPU per robot)",
+    )  # fmt: skip
+    fleet.add_argument(
+        "--robots-per-process", type=positive_int, default=1, metavar="K",
+        help="--clock realtime: K robots' local planners per process (default 1)",
     )  # fmt: skip
     fleet.add_argument("--json", action="store_true", help="print fleet.json instead of the table")
     fleet.add_argument("--out", default="out/experiments", help="folder for fleet.md/.json/.png")
@@ -143,21 +151,91 @@ def run_lockstep(scenario: Scenario, mode: str, seed: int) -> FleetRunRecord:
     )
 
 
-RUNNERS: dict[str, FleetRunner] = {"lockstep": run_lockstep}
-"""``--clock`` → how a run is made and measured (``realtime`` comes with realtime fleets)."""
+def run_realtime(scenario: Scenario, mode: str, seed: int, per_process: int = 1) -> FleetRunRecord:
+    """``scenario`` deployed with ``antnav up --realtime`` (a subprocess: its own services,
+    hub and recording, in a temporary folder), its JSON read back."""
+    import subprocess
+    import tempfile
+
+    from antnav.fleet_report import RealtimeFigures
+    from sim.scenario.encoding import scenario_toml
+
+    with tempfile.TemporaryDirectory(prefix="antnav-fleet-") as folder:
+        work = Path(folder)
+        (work / "fleet.toml").write_text(scenario_toml(scenario, work))
+        tuning = []
+        if mode == "anonymous":
+            (work / "anonymous.toml").write_text("[navigator.cooperation]\nenabled = false\n")
+            tuning = ["--planner-config", str(work / "anonymous.toml")]
+        command = [
+            sys.executable, "-m", "antnav.cli", "up", "--scenario", str(work / "fleet.toml"),
+            "--realtime", "--json", "--quiet", "--seed", str(seed), *tuning,
+            "--robots-per-process", str(per_process), "--record", str(work / "run.mcap"),
+            "--log-dir", str(work / "logs"),
+        ]  # fmt: skip
+        began = time.perf_counter()
+        done = subprocess.run(command, capture_output=True, text=True, check=False)
+        wall_s = time.perf_counter() - began
+        try:
+            result = json.loads(done.stdout)
+            fleet, cost = result["fleet"], result["cost"]
+        except (ValueError, KeyError):
+            tail = (done.stderr or done.stdout).strip().splitlines()[-1:] or ["no output"]
+            raise CliError("service_failed", f"{scenario.name} ({mode}): {tail[0]}") from None
+    robots = result["robots"]
+    times = [r["time_to_goal_s"] for r in robots if r.get("time_to_goal_s") is not None]
+    paced = [c for c in cost["robots"].values() if "cmd_interval_p99_ms" in c]
+    cpu = [c["planner_cpu_percent"] for c in cost["robots"].values() if "planner_cpu_percent" in c]
+    realtime = None
+    if paced:
+        realtime = RealtimeFigures(
+            cmd_vel_interval_p50_ms=statistics.median(c["cmd_interval_p50_ms"] for c in paced),
+            cmd_vel_interval_p99_ms=max(c["cmd_interval_p99_ms"] for c in paced),
+            cpu_percent_per_robot=statistics.fmean(cpu) if cpu else math.nan,
+        )
+    ticks = max((r.get("steps", 0) for r in robots), default=0)
+    return FleetRunRecord(
+        robots=len(robots),
+        seed=seed,
+        mode=mode,
+        scenario=scenario.name,
+        success=fleet["reached"] == len(robots),
+        reached=fleet["reached"],
+        reached_fraction=fleet["reached"] / max(len(robots), 1),
+        robot_collisions=fleet["robot_collisions"],
+        obstacle_collisions=fleet["obstacle_collisions"],
+        makespan_s=fleet["makespan_s"],
+        mean_time_to_goal_s=statistics.fmean(times) if times else None,
+        ticks=ticks,
+        wall_s=wall_s,
+        wall_ms_per_tick=1000.0 * wall_s / max(ticks, 1),
+        failures=[
+            f"{r['name']}: {r.get('reason', 'no outcome')}" for r in robots if not r.get("reached")
+        ],
+        realtime=realtime,
+    )
+
+
+RUNNERS: dict[str, FleetRunner] = {"lockstep": run_lockstep, "realtime": run_realtime}
+"""``--clock`` → how a run is made and measured."""
 
 
 # --- the command ---------------------------------------------------------------------
 
 
 def fleets(map_name: str, sizes: list[int], seeds: int) -> list[Scenario]:
-    """Fleet k of each size (k < ``seeds``), every one drawn before any run; a fleet that
-    cannot be placed or a bad map is a one-line CliError."""
+    """Fleet k of each size (k < ``seeds``), every one drawn before any run."""
+    return [draw_fleet(map_name, n, k) for n in sizes for k in range(seeds)]
+
+
+def draw_fleet(map_name: str, robots: int, seed: int, **options: float) -> Scenario:
+    """:func:`sim.random_fleet.random_fleet`; a fleet that cannot be placed or a bad map is
+    a one-line CliError."""
     from common.map_formats import MapFormatError
     from sim.random_fleet import RandomFleetError, random_fleet
 
     try:
-        return [random_fleet(map_name, n, k) for n in sizes for k in range(seeds)]
+        return random_fleet(map_name, robots, seed, **options)
     except RandomFleetError as err:
         raise CliError("bad_argument", str(err)) from None
     except (MapFormatError, OSError) as err:
@@ -173,6 +251,8 @@ def run_fleet_experiment(args: argparse.Namespace) -> int:
     load_before = os.getloadavg()
     warm_up()
     runner = RUNNERS[args.clock]
+    if args.clock == "realtime":
+        runner = functools.partial(run_realtime, per_process=args.robots_per_process)
     jobs = [(scenario, mode) for scenario in scenarios for mode in MODES]
     records = [
         runner(scenario, mode, scenario.seed)
@@ -212,6 +292,8 @@ def _command(args: argparse.Namespace) -> str:
         command += f" --map {args.map}"
     if args.clock != "lockstep":
         command += f" --clock {args.clock}"
+    if args.clock == "realtime" and args.robots_per_process != 1:
+        command += f" --robots-per-process {args.robots_per_process}"
     return command
 
 
@@ -221,9 +303,11 @@ __all__ = [
     "RUNNERS",
     "FleetRunner",
     "add_arguments",
+    "draw_fleet",
     "fleets",
     "mode_config",
     "robot_counts",
     "run_fleet_experiment",
     "run_lockstep",
+    "run_realtime",
 ]

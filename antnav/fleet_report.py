@@ -22,15 +22,17 @@ moving discs)."""
 
 
 class RealtimeFigures(msgspec.Struct, frozen=True, kw_only=True):
-    """What only a realtime fleet over the bus measures (None in a lockstep run).
-
-    Filled by the realtime runner once realtime fleets exist (``--clock realtime``)."""
+    """What only a realtime fleet over the bus measures (None in a lockstep run): filled by
+    ``--clock realtime`` from ``antnav up --json``'s ``cost``."""
 
     cmd_vel_interval_p50_ms: float
-    """Median interval between a robot's consecutive cmd_vel (10 Hz: 100 ms), over robots."""
+    """Median over robots of each robot's median interval between two cmd_vel as the
+    simulator received them (10 Hz: 100 ms)."""
     cmd_vel_interval_p99_ms: float
+    """The worst robot's 99th percentile of those intervals."""
     cpu_percent_per_robot: float
-    """CPU of a robot's local planner process, % of one core, mean over robots."""
+    """CPU of a robot's local planner (its process's, shared by the robots it hosts), % of
+    one core while the fleet drove, mean over robots."""
 
 
 class FleetRunRecord(msgspec.Struct, frozen=True, kw_only=True, omit_defaults=True):

@@ -33,14 +33,13 @@ from __future__ import annotations
 import argparse
 import contextlib
 import queue
-import sys
 import time
 from collections.abc import Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING
 
 from antnav.errors import EXIT_BAD_INPUT, EXIT_NO_RESULT, EXIT_OK, CliError
-from antnav.launcher import Deployment, ServiceProcess, default_log_dir
+from antnav.launcher import Deployment, default_log_dir
 from antnav.navigate_command import resolve_scenario
 from antnav.up_fleet import FleetOutcomes, check_fleet_arguments, planner_processes, ready_names
 from antnav.up_outcome import mission_result, print_result
@@ -48,24 +47,23 @@ from antnav.up_recording import (
     RECORDER_ERROR_PREFIX,
     RecordingState,
     default_recording_path,
-    recording_failed,
     remove_if_empty,
 )
 from antnav.up_secure import secure_profile
+from antnav.up_waiting import (
+    READY_TIMEOUT_S,
+    check_services,
+    say,
+    serve_goals,
+    wait_outcome,
+    wait_ready,
+)
 from common.arguments import positive_int
 
 if TYPE_CHECKING:
-    import zenoh
-
     from common.messages import MissionOutcome, NavigationStatus
-    from common.topics import Topics
 
 DEFAULT_SCENARIO = "paper-20x20-dynamic"
-READY_TIMEOUT_S = 120.0
-"""Cold numba caches compile for a while on a fresh clone; warm starts take seconds."""
-READY_TIMEOUT_PER_PROCESS_S = 8.0
-"""And longer for each process beyond the five: every one compiles its kernels (cold, 32
-local planner processes on 2 cores took 190 s)."""
 EXIT_RECORDING_FAILED = 4
 """Exit status when the goal was reached but the recording failed (``recording_error``)."""
 
@@ -225,24 +223,29 @@ def run(args: argparse.Namespace) -> int:
         outcome_sub = TypedSubscriber(
             hub.session, topics.outcome, MissionOutcome, outcomes.put, senders=simulators
         )
-        fleet = FleetOutcomes(hub.session, topics, robots, simulators) if robots else None
+        fleet = (
+            FleetOutcomes(hub.session, topics, robots, simulators, processes) if robots else None
+        )
         if fleet is not None:
             stack.callback(fleet.close)
         try:
             deployment.start_all()
-            _wait_ready(hub.session, topics, names, deployment, recording, args.quiet)
-            _say(args, f"antnav up: {', '.join(names)} ready; scenario {scenario.name}")
+            wait_ready(hub.session, topics, names, deployment, recording, args.quiet)
+            if fleet is not None:
+                fleet.cpu.start(deployment.pids())
+            say(args, f"antnav up: {', '.join(names)} ready; scenario {scenario.name}")
             deadline = time.monotonic() + timeout_s
             if fleet is not None:
 
                 def check() -> None:
-                    _check_services(args, deployment, recording)
+                    check_services(args, deployment, recording)
 
                 fleet.wait(0 if args.no_goal else args.missions, deadline, check)
+                fleet.cpu.stop(deployment.pids())
                 if _keeps_running(args):
                     fleet.serve_goals(args, hub.bus.cli_args(), check)
             missions = [
-                _wait_outcome(
+                wait_outcome(
                     args, deployment, outcomes, latest, deadline - time.monotonic(), recording
                 )
                 for _ in range(0 if args.no_goal or fleet else args.missions)
@@ -252,7 +255,7 @@ def run(args: argparse.Namespace) -> int:
                     print_result(
                         args, mission_result(args, missions, record, recording, deployment, {})
                     )
-                missions += _serve_goals(args, deployment, hub.bus.cli_args(), outcomes, latest)
+                missions += serve_goals(args, deployment, hub.bus.cli_args(), outcomes, latest)
         finally:
             exit_codes = _stop(deployment)
             for watcher in (status_sub, outcome_sub, simulators, planners):
@@ -263,7 +266,7 @@ def run(args: argparse.Namespace) -> int:
     if fleet is not None:
         return fleet.report(args, record, recording, deployment, exit_codes)
     if not missions:  # --no-goal, and no goal came
-        _say(args, "antnav up: stopped; no mission ran")
+        say(args, "antnav up: stopped; no mission ran")
         return EXIT_OK
     result = mission_result(args, missions, record, recording, deployment, exit_codes)
     print_result(args, result)
@@ -272,141 +275,11 @@ def run(args: argparse.Namespace) -> int:
     return EXIT_RECORDING_FAILED if recording.error is not None else EXIT_OK
 
 
-def _serve_goals(
-    args: argparse.Namespace,
-    deployment: Deployment,
-    bus_args: list[str],
-    outcomes: queue.Queue[MissionOutcome],
-    latest: dict[str, NavigationStatus],
-) -> list[MissionOutcome]:
-    """--keep-running: say how to send goals, report each goal's outcome, until Ctrl-C
-    (or SIGTERM) or a service fails; the outcomes."""
-    from common.bus import install_signal_handlers
-
-    shutdown = install_signal_handlers()
-    print(
-        f"antnav up: waiting for goals; e.g. antnav goal {' '.join(bus_args)} --x 3.5 --y 2.5 "
-        "--wait   (Ctrl-C stops)",
-        file=sys.stderr,
-        flush=True,
-    )
-    served: list[MissionOutcome] = []
-    while not shutdown.is_set():
-        try:
-            outcome = outcomes.get(timeout=0.2)
-        except queue.Empty:
-            outcome = None
-        if outcome is None:
-            crashed = [s for s in deployment.crashed() if not recording_failed(s)]
-            if crashed and not args.restart:
-                raise CliError("service_failed", _crash_message(crashed[0]), EXIT_NO_RESULT)
-            if crashed:
-                deployment.restart_crashed()
-            continue
-        served.append(outcome)
-        _say(args, f"antnav up: goal {outcome.goal_id}: {outcome.reason}")
-    return served
-
-
-def _wait_ready(
-    session: zenoh.Session,
-    topics: Topics,
-    names: list[str],
-    deployment: Deployment,
-    recording: RecordingState,
-    quiet: bool,
-) -> None:
-    """Wait for every token, failing early (with the log's tail) if a service dies; a
-    recorder that stopped because writing failed is a failed recording, not a failure."""
-    from common.bus import ServicesNotReadyError, wait_for_services
-
-    extra = max(0, len(deployment.services) - 5) * READY_TIMEOUT_PER_PROCESS_S
-    deadline = time.monotonic() + READY_TIMEOUT_S + extra
-    while True:
-        dead = deployment.crashed()
-        for service in [s for s in dead if recording_failed(s)]:
-            recording.note_failure(service, quiet)
-            names = [name for name in names if name != service.name]
-            dead.remove(service)
-        if dead:
-            raise CliError("service_failed", _crash_message(dead[0]), EXIT_NO_RESULT)
-        try:
-            wait_for_services(session, topics, names, timeout_s=1.0)
-            return
-        except ServicesNotReadyError as err:
-            if time.monotonic() > deadline:
-                raise CliError("not_ready", str(err), EXIT_NO_RESULT) from None
-
-
-def _crash_message(service: ServiceProcess) -> str:
-    return (
-        f"service {service.name} exited with code {service.exit_code()} "
-        f"(log {service.log_path}): {service.log_tail(3)}"
-    )
-
-
-def _wait_outcome(
-    args: argparse.Namespace,
-    deployment: Deployment,
-    outcomes: queue.Queue[MissionOutcome],
-    latest: dict[str, NavigationStatus],
-    timeout_s: float,
-    recording: RecordingState,
-) -> MissionOutcome:
-    deadline = time.monotonic() + timeout_s
-    shown = 0.0
-    while True:
-        try:
-            return outcomes.get(timeout=0.2)
-        except queue.Empty:
-            pass
-        now = time.monotonic()
-        if now > deadline:
-            raise CliError("timeout", f"no mission outcome after {timeout_s:g} s", EXIT_NO_RESULT)
-        _check_services(args, deployment, recording)
-        if not args.quiet and now - shown > 0.5 and "last" in latest:
-            shown = now
-            _status_line(latest["last"])
-
-
-def _check_services(
-    args: argparse.Namespace, deployment: Deployment, recording: RecordingState
-) -> None:
-    """A crashed service fails the run (or is restarted with ``--restart``); a recorder
-    that stopped on a write failure only fails the recording."""
-    crashed = [s for s in deployment.crashed() if s.name != "simulator" or s.exit_code()]
-    for service in [s for s in crashed if recording_failed(s)]:
-        recording.note_failure(service, args.quiet)  # the mission goes on unrecorded
-        crashed.remove(service)
-    if crashed:
-        if not args.restart:
-            raise CliError("service_failed", _crash_message(crashed[0]), EXIT_NO_RESULT)
-        for service in crashed:  # Deployment.restart_crashed, minus a failed recording
-            if service.exit_code() != 0:
-                _say(args, f"antnav up: restarting {service.name} ({_crash_message(service)})")
-                deployment.restart(service.name)
-
-
-def _status_line(status: NavigationStatus) -> None:
-    t = status.stamp.sec + status.stamp.nsec * 1e-9
-    line = (
-        f"\rt={t:7.1f} s  tick {status.tick:5d}  {status.status:<10s} "
-        f"to goal {status.distance_to_goal_m:6.2f} m  replans {status.replans}"
-    )
-    sys.stderr.write(line)
-    sys.stderr.flush()
-
-
 def _stop(deployment: Deployment) -> dict[str, int | None]:
     simulator = deployment.services.get("simulator")
     if simulator is not None:
         deployment.wait_exit("simulator", 5.0)  # it exits by itself after the outcome
     return deployment.stop_all()
-
-
-def _say(args: argparse.Namespace, text: str) -> None:
-    if not args.quiet:
-        print(text, file=sys.stderr)
 
 
 __all__ = [

@@ -6,8 +6,9 @@ robots with ``--robots``; see :func:`planner_processes` and
 :func:`antnav.up_command.service_arguments`); the simulator publishes each robot's
 :class:`MissionOutcome` on ``{ns}/{name}/outcome`` (only the simulator's are taken).
 The result has the shape of ``antnav navigate --json`` for a fleet: ``{"robots":
-[{"name": ..., <the outcome's fields>}, ...], "fleet": {...}}`` plus the deployment's
-``recording``, ``recording_error``, ``restarts`` and ``exit_codes``; a robot with
+[{"name": ..., <the outcome's fields>}, ...], "fleet": {...}}`` plus what the fleet cost
+(``cost``: each robot's command intervals and planner CPU, :mod:`antnav.up_figures`) and
+the deployment's ``recording``, ``recording_error``, ``restarts`` and ``exit_codes``; a robot with
 several outcomes (``--missions``, goals at runtime) has them all under ``missions``.
 With ``--keep-running`` / ``--no-goal`` goals come at runtime, each to one robot
 (``antnav goal --robot NAME``), until Ctrl-C.
@@ -81,12 +82,19 @@ class FleetOutcomes:
         topics: Topics,
         robots: Sequence[str],
         simulators: TokenHolders,
+        processes: dict[str, list[str]] | None = None,
     ) -> None:
+        from antnav.up_figures import CpuWindow, PacingWatch
         from common.bus import TypedSubscriber
         from common.messages import MissionOutcome
         from common.topics import Topics as RobotTopics
 
         self.robots = list(robots)
+        self.processes = processes or planner_processes(robots)
+        """Local planner process → the robots it hosts."""
+        self.cpu = CpuWindow()
+        """Each process's CPU while the fleet drives (started and stopped by the caller)."""
+        self.pacing = PacingWatch(session, topics, simulators)
         self.outcomes: dict[str, list[MissionOutcome]] = {name: [] for name in robots}
         self._changed = threading.Condition()
         self._subscribers: list[TypedSubscriber[MissionOutcome]] = [
@@ -186,6 +194,7 @@ class FleetOutcomes:
                 "obstacle_collisions": sum(1 for o in finished if o.collisions) - robot_hits,
                 "makespan_s": max(times, default=0.0),
             },
+            "cost": self._cost(),
             "recording": str(record) if record else None,
             "recording_error": recording.error,
             "restarts": {n: s.restarts for n, s in deployment.services.items() if s.restarts},
@@ -217,7 +226,31 @@ class FleetOutcomes:
             return EXIT_NO_RESULT
         return EXIT_RECORDING_FAILED if recording.error is not None else EXIT_OK
 
+    def _cost(self) -> dict[str, object]:
+        """Each robot's command pacing (as the simulator saw its commands arrive) and its
+        share of its planner process's CPU (% of one core, while the fleet drove); the
+        fleet's worst p99, mean CPU per robot, and every service process's CPU."""
+        robots: dict[str, dict[str, float]] = {}
+        for process, hosted in self.processes.items():
+            for name in hosted:
+                entry: dict[str, float] = {}
+                intervals = self.pacing.intervals_ms(name)
+                if intervals is not None:
+                    entry["cmd_interval_p50_ms"], entry["cmd_interval_p99_ms"] = intervals
+                if process in self.cpu.percent:
+                    entry["planner_cpu_percent"] = self.cpu.percent[process] / len(hosted)
+                robots[name] = entry
+        p99 = [e["cmd_interval_p99_ms"] for e in robots.values() if "cmd_interval_p99_ms" in e]
+        cpu = [e["planner_cpu_percent"] for e in robots.values() if "planner_cpu_percent" in e]
+        return {
+            "robots": robots,
+            "cmd_interval_p99_ms_max": max(p99, default=None),
+            "planner_cpu_percent_mean": sum(cpu) / len(cpu) if cpu else None,
+            "services_cpu_percent": dict(sorted(self.cpu.percent.items())),
+        }
+
     def close(self) -> None:
+        self.pacing.close()
         for subscriber in self._subscribers:
             subscriber.undeclare()
 

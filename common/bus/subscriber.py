@@ -63,6 +63,13 @@ class TypedSubscriber(Generic[M]):
     Zenoh callback.  DELETE samples are ignored.  The handler runs on a Zenoh
     thread: hand work to the main loop through a queue if it is long or not
     thread-safe.
+
+    With ``polled=N`` the samples wait in a ring of the newest ``N`` (Zenoh's
+    ``RingChannel``: a full ring drops its oldest, it never holds the session's
+    receiving) until :meth:`poll` takes them and runs the same checks and the handler
+    on the caller's thread.  For a key that arrives often and is read once per control
+    step (the fleet's announced plans): no Zenoh thread takes the interpreter lock for
+    each sample, which on a loaded machine costs a thread switch each.
     """
 
     def __init__(
@@ -75,6 +82,7 @@ class TypedSubscriber(Generic[M]):
         counters: BusCounters | None = None,
         logger: logging.Logger = log,
         senders: TokenHolders | None = None,
+        polled: int | None = None,
     ) -> None:
         self.key = key
         self.cls = cls
@@ -92,7 +100,23 @@ class TypedSubscriber(Generic[M]):
         self._warnings = _RateLimitedWarnings(logger, WARNING_PERIOD_S)
         if senders is not None:
             senders.add_listener(self._on_holders)
-        self._subscriber = session.declare_subscriber(key, self._on_sample)
+        self._ring: zenoh.Handler[zenoh.Sample] | None = None
+        if polled is None:
+            self._subscriber = session.declare_subscriber(key, self._on_sample)
+        else:
+            ring = session.declare_subscriber(key, zenoh.handlers.RingChannel(polled))
+            self._ring = ring.handler
+            self._subscriber = ring  # type: ignore[assignment]  # only undeclared
+
+    def poll(self) -> int:
+        """``polled``: check and hand over every sample waiting; how many there were."""
+        if self._ring is None:
+            return 0
+        taken = 0
+        while (sample := self._ring.try_recv()) is not None:
+            self._on_sample(sample)
+            taken += 1
+        return taken
 
     def _refuse(self, key: str, reason: str, text: str) -> None:
         with self._lock:

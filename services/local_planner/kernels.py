@@ -90,32 +90,95 @@ def moving_clearance_m(
     discarded on squared distances, without a square root.
     """
     best = below_m
-    grow_s = t_s if t_s < growth_horizon_s else growth_horizon_s
     for i in range(moving.shape[0]):
         if t_s > moving[i, 6] or t_s < moving[i, 7]:
             continue  # outside the times its prediction holds
-        dx = x_m - (moving[i, 0] + moving[i, 2] * t_s)
-        dy = y_m - (moving[i, 1] + moving[i, 3] * t_s)
-        size = moving[i, 5]
-        grow = 0.0
-        if grow_s > 0.0:
-            grow = math.sqrt(moving[i, 2] * moving[i, 2] + moving[i, 3] * moving[i, 3]) * grow_s
-        if moving[i, 4] == MOVING_SHAPE_DISC:
-            reach = best + size + grow
-            d_sq = dx * dx + dy * dy
-            if d_sq < reach * reach:
-                d = math.sqrt(d_sq) - size - grow
-                best = d if d > 0.0 else 0.0
-        else:
-            ex = abs(dx) - size
-            ey = abs(dy) - size
-            ex = ex if ex > 0.0 else 0.0
-            ey = ey if ey > 0.0 else 0.0
-            d_sq = ex * ex + ey * ey
-            reach = best + grow
-            if d_sq < reach * reach:
-                d = math.sqrt(d_sq) - grow
-                best = d if d > 0.0 else 0.0
+        best = row_clearance_m(x_m, y_m, t_s, moving, i, best, growth_horizon_s)
+    return best
+
+
+@njit(cache=True, inline="always")
+def row_clearance_m(
+    x_m: float,
+    y_m: float,
+    t_s: float,
+    moving: np.ndarray,
+    i: int,
+    best: float,
+    growth_horizon_s: float,
+) -> float:
+    """min(best, distance from (x, y) to row ``i`` at time t): one obstacle of
+    :func:`moving_clearance_m`, whatever the times its prediction holds."""
+    dx = x_m - (moving[i, 0] + moving[i, 2] * t_s)
+    dy = y_m - (moving[i, 1] + moving[i, 3] * t_s)
+    size = moving[i, 5]
+    grow = 0.0
+    grow_s = t_s if t_s < growth_horizon_s else growth_horizon_s
+    if grow_s > 0.0:
+        grow = math.sqrt(moving[i, 2] * moving[i, 2] + moving[i, 3] * moving[i, 3]) * grow_s
+    if moving[i, 4] == MOVING_SHAPE_DISC:
+        reach = best + size + grow
+        d_sq = dx * dx + dy * dy
+        if d_sq < reach * reach:
+            d = math.sqrt(d_sq) - size - grow
+            best = d if d > 0.0 else 0.0
+    else:
+        ex = abs(dx) - size
+        ey = abs(dy) - size
+        ex = ex if ex > 0.0 else 0.0
+        ey = ey if ey > 0.0 else 0.0
+        d_sq = ex * ex + ey * ey
+        reach = best + grow
+        if d_sq < reach * reach:
+            d = math.sqrt(d_sq) - grow
+            best = d if d > 0.0 else 0.0
+    return best
+
+
+@njit(cache=True)
+def rows_by_step(moving: np.ndarray, step_s: float, n_steps: int) -> tuple[np.ndarray, np.ndarray]:
+    """For each step k ≤ ``n_steps``, the rows whose prediction holds at ``k * step_s``:
+    ``index[start[k]:start[k + 1]]`` (CSR).  A rollout asks every pose of every sample
+    against the rows of its time only: an announced route is many legs of which one
+    holds at a time, so most rows are skipped once per call, not once per pose."""
+    n = moving.shape[0]
+    start = np.zeros(n_steps + 2, dtype=np.int64)
+    for k in range(n_steps + 1):
+        t_s = k * step_s
+        for i in range(n):
+            if not (t_s > moving[i, 6] or t_s < moving[i, 7]):
+                start[k + 1] += 1
+    for k in range(n_steps + 1):
+        start[k + 1] += start[k]
+    index = np.empty(start[n_steps + 1], dtype=np.int64)
+    filled = start[:-1].copy()
+    for k in range(n_steps + 1):
+        t_s = k * step_s
+        for i in range(n):
+            if not (t_s > moving[i, 6] or t_s < moving[i, 7]):
+                index[filled[k]] = i
+                filled[k] += 1
+    return start, index
+
+
+@njit(cache=True, inline="always")
+def step_clearance_m(
+    x_m: float,
+    y_m: float,
+    k: int,
+    step_s: float,
+    moving: np.ndarray,
+    start: np.ndarray,
+    index: np.ndarray,
+    below_m: float,
+    growth_horizon_s: float,
+) -> float:
+    """:func:`moving_clearance_m` at step ``k`` (time ``k * step_s``) over the rows that
+    hold then (:func:`rows_by_step`): the same value, fewer rows looked at."""
+    best = below_m
+    t_s = k * step_s
+    for j in range(start[k], start[k + 1]):
+        best = row_clearance_m(x_m, y_m, t_s, moving, index[j], best, growth_horizon_s)
     return best
 
 
@@ -150,6 +213,7 @@ def rollout_kernel(
     min_clearance = np.empty(n)
     free_arc = np.empty(n)
     collided = np.zeros(n, dtype=np.bool_)
+    start, index = rows_by_step(moving, step_s, n_steps)
     for i in range(n):
         v = v_mps[i]
         w = w_rps[i]
@@ -191,7 +255,9 @@ def rollout_kernel(
                 candidate_y_m,
                 lowest,
             )
-            lowest = moving_clearance_m(x, y, k * step_s, moving, lowest, growth_horizon_s)
+            lowest = step_clearance_m(
+                x, y, k, step_s, moving, start, index, lowest, growth_horizon_s
+            )
             if lowest <= collision_distance_m:
                 hit = True
                 arc = abs(v) * (k - 1) * step_s
@@ -246,6 +312,10 @@ def contact_time_kernel(
 ) -> np.ndarray:
     n = v_mps.shape[0]
     contact = np.full(n, math.inf)
+    start, index = rows_by_step(moving, step_s, total_steps)
+    # Only "within the collision distance or not" matters here: rows farther than a hair
+    # beyond it are discarded on squared distances (the same decisions, fewer roots).
+    contact_below_m = collision_distance_m + 1e-9 + 1e-12 * abs(collision_distance_m)
     for i in range(n):
         static = math.inf
         v = start_v_mps if ramp else v_mps[i]
@@ -278,7 +348,10 @@ def contact_time_kernel(
                     horizon_m,
                 )  # fmt: skip
             # standing still: the pose, so the static clearance, stays what it was
-            clearance = moving_clearance_m(x, y, k * step_s, moving, static, growth_horizon_s)
+            below = static if static < contact_below_m else contact_below_m
+            clearance = step_clearance_m(
+                x, y, k, step_s, moving, start, index, below, growth_horizon_s
+            )
             if clearance <= collision_distance_m:
                 contact[i] = k * step_s
                 break

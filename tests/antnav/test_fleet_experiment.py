@@ -80,6 +80,39 @@ def test_one_and_two_robots_on_the_warehouse_in_both_modes(tmp_path: Path) -> No
     assert (out / "fleet.png").read_bytes().startswith(PNG_SIGNATURE)
 
 
+SMALL_ROOM = """\
+..............
+..............
+..............
+.....####.....
+..............
+..............
+..............
+"""
+
+
+def test_realtime_fleets_are_deployed_and_add_their_pacing_and_cpu(tmp_path: Path) -> None:
+    """``--clock realtime``: each fleet as ``antnav up --realtime`` (its own processes and
+    recording), the table gaining the cmd_vel interval and CPU columns."""
+    room = tmp_path / "room.txt"
+    room.write_text(SMALL_ROOM)
+    out = tmp_path / "out"
+    proc = antnav(
+        "experiment", "fleet", "--robots", "2", "--seeds", "1", "--map", str(room),
+        "--clock", "realtime", "--out", str(out), "--no-progress", "--json",
+    )  # fmt: skip
+    assert proc.returncode == 0, proc.stderr
+    report = json.loads(proc.stdout)
+    assert report["clock"] == "realtime"
+    assert report["command"].endswith("--clock realtime")
+    for run in report["runs"]:
+        assert run["robots"] == 2 and run["ticks"] > 0
+        figures = run["realtime"]
+        assert 50 <= figures["cmd_vel_interval_p50_ms"] <= figures["cmd_vel_interval_p99_ms"]
+        assert 0 < figures["cpu_percent_per_robot"] < 100
+    assert "cmd_vel" in (out / "fleet.md").read_text()
+
+
 @pytest.mark.parametrize(
     ("args", "problem"),
     [
@@ -88,7 +121,8 @@ def test_one_and_two_robots_on_the_warehouse_in_both_modes(tmp_path: Path) -> No
         (["--seeds", "0"], "--seeds"),
         (["--robots", "5000"], "cannot place 5000 robots"),
         (["--map", "no-such-map"], "no such map file or shipped map"),
-        (["--clock", "realtime"], "--clock"),
+        (["--clock", "sundial"], "--clock"),
+        (["--clock", "realtime", "--robots-per-process", "0"], "--robots-per-process"),
     ],
 )
 def test_bad_arguments_exit_2_in_one_line_before_any_run(

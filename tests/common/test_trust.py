@@ -25,7 +25,7 @@ from common.bus import (
     sender_of,
     unique_namespace,
 )
-from common.messages import NavigationStatus, Time, VelocityCommand, encode
+from common.messages import NavigationStatus, Time, VelocityCommand, decode, encode
 from services.simulator.mailbox import Mailbox
 
 WAIT_S = 10.0
@@ -138,5 +138,43 @@ def test_a_message_that_overtook_its_senders_token_is_delivered_when_the_token_c
         with declare_alive(planner, topics, "local_planner"):
             _wait(lambda: got, "the parked command")
         assert [m.tick for m in got] == [7] and counters.refusals(FOREIGN) == 0
+        subscriber.undeclare()
+        holders.undeclare()
+
+
+def test_a_polled_subscriber_keeps_the_newest_until_polled_and_checks_them_as_ever() -> None:
+    """``polled=N``: nothing is handed over until :meth:`TypedSubscriber.poll`, on the
+    caller's thread; a full ring keeps its newest; the sender check still refuses."""
+    with hub_and_two_clients() as (hub, planner, stranger):
+        topics = hub.bus.topics
+        counters = BusCounters()
+        got: list[tuple[int, str]] = []
+        holders = TokenHolders(hub.session, topics, "local_planner")
+        subscriber = TypedSubscriber(
+            hub.session, topics.cmd_vel, VelocityCommand,
+            lambda m: got.append((m.tick, threading.current_thread().name)),
+            counters=counters, senders=holders, polled=3,
+        )  # fmt: skip
+        with declare_alive(planner, topics, "local_planner"):
+            assert holders.wait(WAIT_S)
+            seen: list[int] = []  # the same session's callback sees what reaches the ring
+            watcher = hub.session.declare_subscriber(
+                topics.cmd_vel,
+                lambda s: seen.append(decode(s.payload.to_bytes(), VelocityCommand).tick),
+            )
+            ours = Publisher(planner, topics.cmd_vel, VelocityCommand)
+            theirs = Publisher(stranger, topics.cmd_vel, VelocityCommand)
+            for tick in range(1, 6):
+                ours.publish(_command(tick))
+            _wait(lambda: 5 in seen, "our five")
+            theirs.publish(_command(9))
+            _wait(lambda: 9 in seen, "the stranger's")
+            assert got == []  # nothing before a poll
+            assert subscriber.poll() == 3  # the newest three: 4, 5 and the stranger's 9
+            assert [tick for tick, _ in got] == [4, 5]
+            _wait(lambda: counters.refusals(FOREIGN) == 1, "the stranger's refused (its grace)")
+            watcher.undeclare()
+            assert {thread for _, thread in got} == {threading.current_thread().name}
+            assert subscriber.poll() == 0
         subscriber.undeclare()
         holders.undeclare()

@@ -242,3 +242,37 @@ def test_a_ramping_plan_starts_from_the_current_velocity() -> None:
                            0.5, 0.35, field, wall_free, 0.1, start_vw=(0.0, 0.0),
                            accel_mps2=0.2)  # fmt: skip
     assert np.isinf(free[0])
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_time_windowed_legs_are_asked_only_when_they_hold_and_match_the_reference(
+    seed: int,
+) -> None:
+    """Announced routes are many legs, each holding from one time to the next (columns 7
+    and 6): the kernels look only at the legs of a pose's time (``rows_by_step``), with
+    the reference's value, also for windows that begin or end exactly on a step."""
+    rng = np.random.default_rng(300 + seed)
+    field = build_clearance_field(OccupancyGrid(rng.random((20, 20)) < 0.1), 2.0)
+    legs = []
+    for leg in range(60):
+        begins = float(rng.choice([0.0, 0.1 * int(rng.integers(0, 80)), rng.uniform(0, 8)]))
+        lasts = float(rng.choice([0.1, 0.3, rng.uniform(0.05, 2.0), math.inf]))
+        row = [*rng.uniform(2, 18, 2), *rng.uniform(-0.6, 0.6, 2), float(leg % 2),
+               float(rng.uniform(0.2, 0.5)), begins + lasts, begins]  # fmt: skip
+        legs.append(row)
+    moving = np.array(legs, dtype=np.float64)
+    v = rng.uniform(0.0, 1.5, 150)
+    w = rng.uniform(-0.35, 0.35, 150)
+    x0, y0 = rng.uniform(4, 16, 2)
+    for growth in (0.0, 1.5):
+        args = (float(x0), float(y0), 0.4, v, w, 0.1, 30, field, moving, 0.2, growth)
+        fast, slow = rollout(*args), rollout_reference(*args)
+        assert np.array_equal(fast.collided, slow.collided)
+        np.testing.assert_allclose(fast.min_clearance_m, slow.min_clearance_m, atol=1e-9)
+        np.testing.assert_allclose(fast.free_arc_m, slow.free_arc_m, atol=1e-9)
+        for hold in (0, 30):
+            plan = (float(x0), float(y0), 0.4, v, w, 0.1, hold, 90, 0.5, 0.9, field, moving,
+                    0.2, growth)  # fmt: skip
+            np.testing.assert_allclose(
+                contact_times_s(*plan), contact_times_reference(*plan), rtol=0, atol=1e-9
+            )

@@ -206,6 +206,20 @@ def test_antnav_up_runs_a_secure_realtime_fleet_with_two_robots_per_process(
                                "makespan_s": result["fleet"]["makespan_s"]}  # fmt: skip
     assert set(result["exit_codes"]) >= {"local_planners.1", "local_planners.2", "simulator"}
     assert set(result["exit_codes"].values()) == {0}
+    cost = result["cost"]  # as the simulator saw the commands come; the planners' CPU
+    assert sorted(cost["robots"]) == sorted(NAMES)
+    for name in NAMES:
+        robot = cost["robots"][name]
+        assert 50 <= robot["cmd_interval_p50_ms"] <= robot["cmd_interval_p99_ms"]
+        assert 0 < robot["planner_cpu_percent"] < 100
+    assert cost["cmd_interval_p99_ms_max"] == max(
+        cost["robots"][name]["cmd_interval_p99_ms"] for name in NAMES
+    )
+    shared = cost["services_cpu_percent"]  # two robots share a process, and its CPU
+    assert cost["robots"][NAMES[0]]["planner_cpu_percent"] == pytest.approx(
+        shared["local_planners.1"] / 2
+    )
+    assert set(shared) >= {"simulator", "map_server", "global_planner"}
 
 
 @pytest.mark.parametrize(
