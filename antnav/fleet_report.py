@@ -170,7 +170,16 @@ def format_fleet_table(report: FleetReport) -> str:
         f"improved DWA, {report.clock}. Success: runs in which every robot reached its goal; "
         "reached: fraction of the robots; collisions: robots whose mission ended in contact; "
         "makespan and time to goal in simulated s; wall ms/tick: the run's wall-clock time "
-        "(first plans included) over its control ticks, every robot stepped in one process.",
+        "(first plans included) over its control ticks, "
+        + (
+            "every service its own process and a local planner process per robot (10 Hz, so "
+            "about 100 plus the start-up); cmd_vel interval: between two of a robot's "
+            "commands as the simulator received them, p50 the median robot's, p99 the worst "
+            "robot's; CPU: a robot's planner process, % of one core while the fleet drove, "
+            "mean over robots."
+            if realtime
+            else "every robot stepped in one process."
+        ),
         "",
         f"Machine: {m.cpus} CPUs, {m.cpu_model}; load average (1/5/15 min) "
         f"{' / '.join(f'{x:.2f}' for x in m.load_before)} before, "

@@ -59,6 +59,7 @@ from antnav.up_waiting import (
     wait_ready,
 )
 from common.arguments import positive_int
+from common.topics import global_planner_service
 
 if TYPE_CHECKING:
     from common.messages import MissionOutcome, NavigationStatus
@@ -119,6 +120,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="a fleet: K robots' local planners in each local planner process "
         "(default %(default)s: a process per robot)",
     )
+    parser.add_argument(
+        "--planner-replicas",
+        type=positive_int,
+        default=1,
+        metavar="N",
+        help="N global planner processes on the one plan key, each planning its share of the "
+        "queries (global_planner.1, ...; default %(default)s)",
+    )
     parser.add_argument("--timeout-s", type=float, help="wall-clock limit for the mission")
     parser.add_argument("--log-dir", help="folder for the services' logs")
     parser.add_argument("--json", action="store_true", help="print the outcome as JSON")
@@ -154,6 +163,11 @@ def service_arguments(
     }
     if record is not None:
         service_args["recorder"] = ["--output", str(record)]
+    replicas = planner_replicas(args)
+    if replicas:  # several global planners on one {ns}/plan (services/global_planner/replicas.py)
+        del service_args["global_planner"]
+        for name in replicas:
+            service_args[global_planner_service(name)] = ["--replica", name]
     if robots:  # a fleet: one local planner process per robot, or per K robots
         planner_args = service_args.pop("local_planner")
         per_process = getattr(args, "robots_per_process", 1)
@@ -161,6 +175,12 @@ def service_arguments(
             which = ["--robot", hosted[0]] if per_process <= 1 else ["--robots", ",".join(hosted)]
             service_args[process] = [*planner_args, *which]
     return service_args
+
+
+def planner_replicas(args: argparse.Namespace) -> list[str]:
+    """``--planner-replicas N`` > 1: the replicas' names, ``1`` .. ``N`` (none for one)."""
+    count = getattr(args, "planner_replicas", 1)
+    return [str(n) for n in range(1, count + 1)] if count > 1 else []
 
 
 def _keeps_running(args: argparse.Namespace) -> bool:
@@ -194,7 +214,7 @@ def run(args: argparse.Namespace) -> int:
             stack.callback(remove_if_empty, record)
         robots = [spec.name for spec in scenario.fleet()] if scenario.is_fleet else []
         processes = planner_processes(robots, args.robots_per_process)
-        profile = secure_profile(args, stack, processes)
+        profile = secure_profile(args, stack, processes, planner_replicas(args))
         router_config = None if profile is None else str(profile.router_config)
         try:
             hub = stack.enter_context(
@@ -290,6 +310,7 @@ __all__ = [
     "RecordingState",
     "add_arguments",
     "default_recording_path",
+    "planner_replicas",
     "run",
     "service_arguments",
 ]

@@ -18,6 +18,7 @@ def secure_profile(
     args: argparse.Namespace,
     stack: contextlib.ExitStack,
     processes: dict[str, list[str]] | None = None,
+    replicas: list[str] | None = None,
 ) -> SecureProfile | None:
     """With ``--secure``: a fresh profile in a private folder removed after the run.
 
@@ -25,7 +26,8 @@ def secure_profile(
     each service joins with its own user's config.  ``processes`` are a fleet's local
     planner processes (:func:`antnav.up_fleet.planner_processes`): each joins as
     ``local_planner.{name}``, or, hosting several robots, as its own user with their
-    rights (:func:`common.security.service_rights`).
+    rights (:func:`common.security.service_rights`); each of ``replicas`` (global planner
+    replicas) joins as ``global_planner.NAME``.
     """
     if not args.secure:
         return None
@@ -36,7 +38,11 @@ def secure_profile(
               if name.startswith(f"{PLANNER_GROUP}.")}  # fmt: skip
     folder = stack.enter_context(tempfile.TemporaryDirectory(prefix="antnav-secure-"))
     return write_secure_profile(
-        Path(folder) / "profile", namespace=args.namespace, robots=robots, planner_groups=groups
+        Path(folder) / "profile",
+        namespace=args.namespace,
+        robots=robots,
+        planner_groups=groups,
+        planner_replicas=replicas or (),
     )
 
 

@@ -88,6 +88,7 @@ def router_config(
     dictionary: Path,
     robots: Sequence[str] = (),
     planner_groups: Mapping[str, Sequence[str]] | None = None,
+    planner_replicas: Sequence[str] = (),
 ) -> dict[str, object]:
     """The router's Zenoh config: listen on ``endpoint``, check users against ``dictionary``,
     enforce :func:`access_control` (of a fleet, with ``robots``)."""
@@ -96,7 +97,7 @@ def router_config(
         "listen": {"endpoints": [endpoint]},
         "connect": {"endpoints": []},
         **_secure_node({"dictionary_file": str(dictionary)}),
-        "access_control": access_control(topics, robots, planner_groups),
+        "access_control": access_control(topics, robots, planner_groups, planner_replicas),
     }
 
 
@@ -165,6 +166,7 @@ def write_secure_profile(
     *,
     robots: Sequence[str] = (),
     planner_groups: Mapping[str, Sequence[str]] | None = None,
+    planner_replicas: Sequence[str] = (),
 ) -> SecureProfile:
     """Write a profile for ``namespace``/``robot`` to ``directory`` (created, mode 0700).
 
@@ -173,12 +175,13 @@ def write_secure_profile(
     listens and the clients connect (``--connect``/``--listen`` override it).
     ``robots`` makes it a fleet's profile (one local planner user per robot, every
     robot's keys; ``planner_groups``: users of processes hosting several robots, see
-    :func:`service_rights`).  Existing profile files in ``directory`` are replaced.
+    :func:`service_rights`; ``planner_replicas``: one ``global_planner.NAME`` user per
+    global planner replica).  Existing profile files in ``directory`` are replaced.
     """
     topics = Topics(namespace, robot)
     for name in robots:
         Topics(namespace, name)  # each robot name is a key segment (TopicError)
-    users = profile_users(robots, planner_groups)
+    users = profile_users(robots, planner_groups, planner_replicas)
     chosen = dict(passwords or {user: secrets.token_urlsafe(24) for user in users})
     if set(chosen) != set(users):
         raise ValueError(f"passwords must name exactly the users {', '.join(users)}")
@@ -189,7 +192,9 @@ def write_secure_profile(
     directory.chmod(0o700)
     profile = SecureProfile(directory.resolve(), namespace, robot, endpoint, users)
     _write_private(profile.dictionary, "".join(f"{u}:{p}\n" for u, p in chosen.items()))
-    config = router_config(topics, endpoint, profile.dictionary, robots, planner_groups)
+    config = router_config(
+        topics, endpoint, profile.dictionary, robots, planner_groups, planner_replicas
+    )
     _write_private(profile.router_config, _json5("the router", config))
     for user, password in chosen.items():
         _write_private(

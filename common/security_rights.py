@@ -12,7 +12,7 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
-from common.topics import SERVICE_NAMES, Topics, local_planner_service
+from common.topics import SERVICE_NAMES, Topics, global_planner_service, local_planner_service
 
 OBSERVER = "observer"
 """A user that may watch everything in the namespace and change nothing."""
@@ -51,16 +51,21 @@ def _fields(rights: Rights) -> tuple[tuple[str, ...], ...]:
 
 
 def profile_users(
-    robots: Sequence[str] = (), planner_groups: Mapping[str, Sequence[str]] | None = None
+    robots: Sequence[str] = (),
+    planner_groups: Mapping[str, Sequence[str]] | None = None,
+    planner_replicas: Sequence[str] = (),
 ) -> tuple[str, ...]:
     """The users of a profile: :data:`USERS` for one robot; for a fleet (``robots``) one
     ``local_planner.NAME`` per robot instead of ``local_planner``, plus one user per
-    process hosting several robots' local planners (``planner_groups``: user → robots)."""
-    if not robots:
+    process hosting several robots' local planners (``planner_groups``: user → robots);
+    with ``planner_replicas`` one ``global_planner.NAME`` per replica instead of
+    ``global_planner``."""
+    if not robots and not planner_replicas:
         return USERS
-    planners = [local_planner_service(robot) for robot in robots]
-    services = [user for name in SERVICE_NAMES
-                for user in (planners if name == "local_planner" else [name])]  # fmt: skip
+    planners = [local_planner_service(robot) for robot in robots] or ["local_planner"]
+    replicas = [global_planner_service(name) for name in planner_replicas] or ["global_planner"]
+    instead = {"local_planner": planners, "global_planner": replicas}
+    services = [user for name in SERVICE_NAMES for user in instead.get(name, [name])]
     return (*services, *(planner_groups or {}), OBSERVER, OPERATOR)
 
 
@@ -68,6 +73,7 @@ def service_rights(
     topics: Topics,
     robots: Sequence[str] = (),
     planner_groups: Mapping[str, Sequence[str]] | None = None,
+    planner_replicas: Sequence[str] = (),
 ) -> dict[str, Rights]:
     """User → :class:`Rights`: what each service needs on ``topics``, and nothing more.
 
@@ -80,13 +86,17 @@ def service_rights(
     and the other robots' announced local plans (from the holders of their planners'
     tokens, which it may watch: ``navigator.cooperation``); the simulator, the global planner
     and the operator get every robot's keys; each user of ``planner_groups`` (a
-    process hosting several robots, user → robots) every right of its robots.
+    process hosting several robots, user → robots) every right of its robots.  Each of
+    ``planner_replicas`` is a user ``global_planner.NAME`` with the global planner's
+    rights plus its own token and status, watching the shared token's holders (the
+    replicas it shares the queries with).
     """
     groups = dict(planner_groups or {})
     if groups and not robots:
         raise ValueError("planner groups are processes hosting several robots of a fleet")
     fleet = [Topics(topics.namespace, robot) for robot in robots] or [topics]
     planner_names = [local_planner_service(robot) for robot in robots] or ["local_planner"]
+    replica_names = [global_planner_service(n) for n in planner_replicas] or ["global_planner"]
 
     def presence(service: str) -> tuple[str, str]:
         """A service's two tokens (:class:`common.bus.Presence`)."""
@@ -137,14 +147,17 @@ def service_rights(
             serve=(topics.map,),
             token=presence("map_server"),
         ),
-        "global_planner": Rights(
-            put=(*each("global_path"), topics.status("global_planner")),
-            subscribe=(topics.map, topics.map_updates),
-            query=(topics.map,),
-            serve=(topics.plan,),
-            token=presence("global_planner"),
-            watch=holders("map_server"),
-        ),
+        **{
+            service: Rights(
+                put=(*each("global_path"), topics.status(service)),
+                subscribe=(topics.map, topics.map_updates),
+                query=(topics.map,),
+                serve=(topics.plan,),
+                token=tuple(dict.fromkeys((*presence("global_planner"), *presence(service)))),
+                watch=holders("map_server", *(["global_planner"] if planner_replicas else [])),
+            )
+            for service in replica_names
+        },
         **{name: planners[name] for name in planner_names},
         "simulator": Rights(
             put=(
@@ -211,6 +224,7 @@ def access_control(
     topics: Topics,
     robots: Sequence[str] = (),
     planner_groups: Mapping[str, Sequence[str]] | None = None,
+    planner_replicas: Sequence[str] = (),
 ) -> dict[str, object]:
     """Zenoh's ``access_control`` section: deny by default, allow :func:`service_rights`.
 
@@ -219,7 +233,7 @@ def access_control(
     """
     rules: list[dict[str, object]] = []
     policies: list[dict[str, object]] = []
-    rights_of = service_rights(topics, robots, planner_groups)
+    rights_of = service_rights(topics, robots, planner_groups, planner_replicas)
     for user, rights in rights_of.items():
         own = acl_rules(user, rights, topics.namespace)
         rules.extend(own)

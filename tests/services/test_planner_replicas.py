@@ -9,6 +9,7 @@ some except with probability 2 · 2⁻²⁴.
 
 from __future__ import annotations
 
+import json
 import subprocess
 import sys
 import threading
@@ -17,6 +18,7 @@ from collections import Counter
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import ExitStack
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -272,3 +274,29 @@ def test_a_replica_name_that_is_no_key_segment_is_refused(bus_with_map: LocalHub
     assert done.returncode == 2, done.stderr
     assert "replica name 'a/b' must not contain '/'" in done.stderr, done.stderr
     assert "Traceback" not in done.stderr
+
+
+@pytest.mark.parametrize(
+    "extra",
+    [[], ["--secure"], ["--scenario", "sim/scenarios/fleet/fleet-open-crossing.toml", "--secure"]],
+    ids=["plain", "secure", "secure-fleet"],
+)
+def test_antnav_up_runs_its_global_planner_as_replicas(extra: list[str], tmp_path: Path) -> None:
+    """``antnav up --planner-replicas 2``: two global planner processes on the one plan key
+    (``global_planner.1`` and ``.2``, each its own user under ``--secure``) plan the
+    missions' queries between them, and the missions end as with one."""
+    scenario = [] if "--scenario" in extra else ["--scenario", "sample-small"]
+    done = subprocess.run(
+        [sys.executable, "-m", "antnav.cli", "up", *scenario, *extra, "--planner-replicas",
+         "2", "--json", "--no-record", "--quiet", "--log-dir", str(tmp_path / "logs")],
+        cwd=REPO, capture_output=True, text=True, timeout=600, check=False,
+    )  # fmt: skip
+    assert done.returncode == 0, done.stdout + done.stderr
+    result = json.loads(done.stdout)
+    robots = result.get("robots", [result])
+    assert robots and all(robot["reached"] for robot in robots)
+    codes = result["exit_codes"]
+    assert {"global_planner.1", "global_planner.2"} <= set(codes) and "global_planner" not in codes
+    assert set(codes.values()) == {0}
+    logs = [(tmp_path / "logs" / f"global_planner.{n}.log").read_text() for n in (1, 2)]
+    assert all("ready" in log for log in logs)
