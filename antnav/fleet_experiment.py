@@ -27,7 +27,6 @@ from __future__ import annotations
 import argparse
 import functools
 import json
-import math
 import os
 import statistics
 import sys
@@ -191,7 +190,7 @@ def run_realtime(scenario: Scenario, mode: str, seed: int, per_process: int = 1)
         realtime = RealtimeFigures(
             cmd_vel_interval_p50_ms=statistics.median(c["cmd_interval_p50_ms"] for c in paced),
             cmd_vel_interval_p99_ms=max(c["cmd_interval_p99_ms"] for c in paced),
-            cpu_percent_per_robot=statistics.fmean(cpu) if cpu else math.nan,
+            cpu_percent_per_robot=statistics.fmean(cpu) if cpu else None,
         )
     ticks = max((r.get("steps", 0) for r in robots), default=0)
     return FleetRunRecord(

@@ -30,9 +30,9 @@ class RealtimeFigures(msgspec.Struct, frozen=True, kw_only=True):
     simulator received them (10 Hz: 100 ms)."""
     cmd_vel_interval_p99_ms: float
     """The worst robot's 99th percentile of those intervals."""
-    cpu_percent_per_robot: float
+    cpu_percent_per_robot: float | None
     """CPU of a robot's local planner (its process's, shared by the robots it hosts), % of
-    one core while the fleet drove, mean over robots."""
+    one core while the fleet drove, mean over robots (None: no ``/proc`` to read it)."""
 
 
 class FleetRunRecord(msgspec.Struct, frozen=True, kw_only=True, omit_defaults=True):
@@ -141,7 +141,9 @@ def _summary(runs: list[FleetRunRecord]) -> FleetSummary:
         wall_ms_per_tick=over([r.wall_ms_per_tick for r in runs]),
         cmd_vel_interval_p50_ms=stat([f.cmd_vel_interval_p50_ms for f in realtime]),
         cmd_vel_interval_p99_ms=stat([f.cmd_vel_interval_p99_ms for f in realtime]),
-        cpu_percent_per_robot=stat([f.cpu_percent_per_robot for f in realtime]),
+        cpu_percent_per_robot=stat(
+            [f.cpu_percent_per_robot for f in realtime if f.cpu_percent_per_robot is not None]
+        ),
     )
 
 
@@ -163,7 +165,7 @@ def format_fleet_table(report: FleetReport) -> str:
     """Markdown: one row per (fleet size, mode), mean ± std over the seeds; the realtime
     columns only when the runs measured them."""
     m = report.machine
-    realtime = any(s.cpu_percent_per_robot is not None for s in report.summaries)
+    realtime = any(s.cmd_vel_interval_p99_ms is not None for s in report.summaries)
     lines = [
         f"`{report.command}`: random fleets on {report.map} ({report.seeds} seed(s) per row: "
         "seed k is the k-th drawn fleet and ACO seed k; both modes meet the same fleets), "

@@ -16,9 +16,8 @@ import sys
 from pathlib import Path
 
 from antnav.errors import EXIT_OK, CliError
+from antnav.fleet_experiment import DEFAULT_MAP
 from common.arguments import non_negative_int, positive_float, positive_int
-
-DEFAULT_MAP = "warehouse-64x64"
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

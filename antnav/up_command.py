@@ -261,7 +261,8 @@ def run(args: argparse.Namespace) -> int:
                     check_services(args, deployment, recording)
 
                 fleet.wait(0 if args.no_goal else args.missions, deadline, check)
-                fleet.cpu.stop(deployment.pids())
+                if not _keeps_running(args):  # the missions' time (the simulator still runs)
+                    fleet.cpu.stop(deployment.pids())
                 if _keeps_running(args):
                     fleet.serve_goals(args, hub.bus.cli_args(), check)
             missions = [
@@ -277,6 +278,8 @@ def run(args: argparse.Namespace) -> int:
                     )
                 missions += serve_goals(args, deployment, hub.bus.cli_args(), outcomes, latest)
         finally:
+            if fleet is not None:  # with goals at runtime: up to the stop
+                fleet.cpu.stop(deployment.pids())
             exit_codes = _stop(deployment)
             for watcher in (status_sub, outcome_sub, simulators, planners):
                 watcher.undeclare()

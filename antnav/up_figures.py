@@ -6,10 +6,11 @@ the simulator saw its commands arrive) and each local planner process's CPU.
   keeps the newest status, taken only from the simulator's session, and its last one
   (``stopping``, sent as it exits) holds the whole run.
 * CPU: :class:`CpuWindow` reads each service process's user + system time from
-  ``/proc/PID/stat`` when every service is ready and again when the missions have
-  ended, so the share of one core a process used while the fleet drove (start-up and
-  kernel compilation left out).  Not on a system without ``/proc``: the figures are then
-  left out.
+  ``/proc/PID/stat`` when every service is ready and again when the scenario's missions
+  have ended (with goals at runtime, just before the services are stopped), so the share
+  of one core a process used while the fleet drove (start-up and kernel compilation left
+  out).  A process that has exited by then and every process on a system without
+  ``/proc`` are left out.
 """
 
 from __future__ import annotations
@@ -55,8 +56,12 @@ class CpuWindow:
                 self._began[name] = (now, cpu)
 
     def stop(self, pids: Mapping[str, int | None]) -> None:
+        """The window's end for every process not ended before (a second call adds only
+        those the first could not read)."""
         now = time.monotonic()
         for name, (began, cpu_began) in self._began.items():
+            if name in self.percent:
+                continue
             pid = pids.get(name)
             cpu = None if pid is None else process_cpu_s(pid)
             if cpu is not None and now > began:

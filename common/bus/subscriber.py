@@ -69,7 +69,10 @@ class TypedSubscriber(Generic[M]):
     receiving) until :meth:`poll` takes them and runs the same checks and the handler
     on the caller's thread.  For a key that arrives often and is read once per control
     step (the fleet's announced plans): no Zenoh thread takes the interpreter lock for
-    each sample, which on a loaded machine costs a thread switch each.
+    each sample, which on a loaded machine costs a thread switch each.  A poll takes at
+    most ``N`` samples, so a flood cannot keep the caller in it; the ring is shared by
+    every sender, so a stranger's flood can crowd out the trusted sender's samples (they
+    are refused when taken, as ever): a secure deployment keeps strangers off the key.
     """
 
     def __init__(
@@ -101,6 +104,7 @@ class TypedSubscriber(Generic[M]):
         if senders is not None:
             senders.add_listener(self._on_holders)
         self._ring: zenoh.Handler[zenoh.Sample] | None = None
+        self._ring_size = polled or 0
         if polled is None:
             self._subscriber = session.declare_subscriber(key, self._on_sample)
         else:
@@ -109,11 +113,13 @@ class TypedSubscriber(Generic[M]):
             self._subscriber = ring  # type: ignore[assignment]  # only undeclared
 
     def poll(self) -> int:
-        """``polled``: check and hand over every sample waiting; how many there were."""
-        if self._ring is None:
-            return 0
+        """``polled``: check and hand over the samples waiting (at most the ring's size);
+        how many were taken."""
         taken = 0
-        while (sample := self._ring.try_recv()) is not None:
+        while self._ring is not None and taken < self._ring_size:
+            sample = self._ring.try_recv()
+            if sample is None:
+                break
             self._on_sample(sample)
             taken += 1
         return taken

@@ -143,21 +143,16 @@ def rows_by_step(moving: np.ndarray, step_s: float, n_steps: int) -> tuple[np.nd
     holds at a time, so most rows are skipped once per call, not once per pose."""
     n = moving.shape[0]
     start = np.zeros(n_steps + 2, dtype=np.int64)
+    index = np.empty((n_steps + 1) * n, dtype=np.int64)
+    used = 0
     for k in range(n_steps + 1):
         t_s = k * step_s
         for i in range(n):
             if not (t_s > moving[i, 6] or t_s < moving[i, 7]):
-                start[k + 1] += 1
-    for k in range(n_steps + 1):
-        start[k + 1] += start[k]
-    index = np.empty(start[n_steps + 1], dtype=np.int64)
-    filled = start[:-1].copy()
-    for k in range(n_steps + 1):
-        t_s = k * step_s
-        for i in range(n):
-            if not (t_s > moving[i, 6] or t_s < moving[i, 7]):
-                index[filled[k]] = i
-                filled[k] += 1
+                index[used] = i
+                used += 1
+        start[k + 1] = used
+    index = index[:used]
     return start, index
 
 
@@ -315,7 +310,7 @@ def contact_time_kernel(
     start, index = rows_by_step(moving, step_s, total_steps)
     # Only "within the collision distance or not" matters here: rows farther than a hair
     # beyond it are discarded on squared distances (the same decisions, fewer roots).
-    contact_below_m = collision_distance_m + 1e-9 + 1e-12 * abs(collision_distance_m)
+    contact_below_m = collision_distance_m + 1e-9
     for i in range(n):
         static = math.inf
         v = start_v_mps if ramp else v_mps[i]

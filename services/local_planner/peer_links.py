@@ -79,10 +79,10 @@ class PeerLinks:
             return
         deadline = time.monotonic() + PEER_PLAN_WAIT_S
         while not self.core.peers.wait_for_tick(tick - 1, 0.0):
+            if time.monotonic() >= deadline:  # also under a flood that keeps every poll busy
+                self.late += 1
+                return
             if self.poll() == 0:
-                if time.monotonic() >= deadline:
-                    self.late += 1
-                    return
                 time.sleep(PEER_PLAN_POLL_S)
 
     def close(self) -> None:

@@ -27,7 +27,9 @@ _BARE_KEY = re.compile(r"[A-Za-z0-9_-]+")
 
 
 def scenario_toml(scenario: Scenario, folder: Path | None = None) -> str:
-    """The TOML text of ``scenario``, its map file relative to ``folder`` when given."""
+    """The TOML text of ``scenario``, its map file relative to ``folder`` when given (a
+    loaded scenario's ``map.file`` is absolute; a relative one is taken from the working
+    directory)."""
     spec = scenario.map
     if spec.file is not None:
         spec = msgspec.structs.replace(spec, file=_map_path(Path(spec.file), folder))

@@ -193,3 +193,13 @@ def test_realtime_columns_appear_only_when_runs_measured_them() -> None:
     table = format_fleet_table(_report([msgspec.structs.replace(record, realtime=figures)]))
     assert "cmd_vel interval p50 (ms)" in table
     assert table.splitlines()[-1].endswith("| 100.0 ± 0.0 | 130.0 ± 0.0 | 12.0 ± 0.0 |")
+
+
+def test_a_realtime_run_without_cpu_figures_keeps_its_pacing_columns() -> None:
+    """No ``/proc`` to read: the CPU cell is a dash, the pacing still shows."""
+    figures = RealtimeFigures(
+        cmd_vel_interval_p50_ms=100.0, cmd_vel_interval_p99_ms=130.0, cpu_percent_per_robot=None
+    )
+    record = _record(2, 0, "cooperative", 2, 2.0)
+    table = format_fleet_table(_report([msgspec.structs.replace(record, realtime=figures)]))
+    assert table.splitlines()[-1].endswith("| 100.0 ± 0.0 | 130.0 ± 0.0 | – |")

@@ -48,3 +48,21 @@ def test_the_window_is_the_share_of_one_core_between_start_and_stop() -> None:
     assert set(window.percent) == {"busy", "idle"}
     assert window.percent["idle"] < 5.0
     assert 20.0 < window.percent["busy"] <= 101.0  # a busy loop, on a shared machine
+
+
+def test_a_second_stop_adds_only_what_the_first_could_not_read() -> None:
+    busy = subprocess.Popen([sys.executable, "-c", "while True: pass"])
+    try:
+        window = CpuWindow()
+        window.start({"busy": busy.pid})
+        time.sleep(0.3)
+        window.stop({"busy": None})  # not readable yet: left for the next stop
+        assert window.percent == {}
+        window.stop({"busy": busy.pid})
+        first = window.percent["busy"]
+        time.sleep(0.3)
+        window.stop({"busy": busy.pid})
+        assert window.percent["busy"] == first
+    finally:
+        busy.kill()
+        busy.wait()

@@ -77,6 +77,22 @@ def test_each_robots_planner_may_command_only_its_robot_and_the_simulator_every_
     }  # fmt: skip
 
 
+def test_each_global_planner_replica_is_its_own_user_with_the_shared_token() -> None:
+    users = profile_users(planner_replicas=["1", "2"])
+    assert "global_planner" not in users
+    assert {"global_planner.1", "global_planner.2", "local_planner"} <= set(users)
+    topics = Topics(NAMESPACE)
+    rights = service_rights(topics, planner_replicas=["1", "2"])
+    for name in ("1", "2"):
+        replica = rights[f"global_planner.{name}"]
+        assert topics.status(f"global_planner.{name}") in replica.put
+        assert topics.status("global_planner") not in replica.put
+        assert topics.alive("global_planner") in replica.token  # what the clients trust
+        assert topics.alive(f"global_planner.{name}") in replica.token
+        assert f"{topics.alive('global_planner')}/*" in replica.watch  # its fellow replicas
+    assert topics.alive("global_planner.2") not in rights["global_planner.1"].token
+
+
 def test_a_planner_group_names_only_robots_of_the_fleet() -> None:
     with pytest.raises(ValueError, match="no robot 'r9'"):
         service_rights(Topics(NAMESPACE), ROBOTS, {"local_planners.1": ["r9"]})

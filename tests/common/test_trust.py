@@ -178,3 +178,38 @@ def test_a_polled_subscriber_keeps_the_newest_until_polled_and_checks_them_as_ev
             assert subscriber.poll() == 0
         subscriber.undeclare()
         holders.undeclare()
+
+
+def test_a_flood_cannot_keep_a_poll_from_returning() -> None:
+    """A stranger putting as fast as it can: each poll takes at most the ring's size and
+    returns, so the control step that polls goes on."""
+    with hub_and_two_clients() as (hub, _planner, stranger):
+        topics = hub.bus.topics
+        holders = TokenHolders(hub.session, topics, "local_planner")
+        subscriber = TypedSubscriber(
+            hub.session, topics.cmd_vel, VelocityCommand, lambda _m: None,
+            senders=holders, polled=3,
+        )  # fmt: skip
+        stop = threading.Event()
+        payload = encode(_command(1))
+
+        def flood() -> None:
+            while not stop.is_set():
+                stranger.put(topics.cmd_vel, payload)
+
+        flooder = threading.Thread(target=flood, daemon=True)
+        flooder.start()
+        try:
+            taken = []
+            deadline = time.monotonic() + WAIT_S
+            while sum(taken) == 0:
+                assert time.monotonic() < deadline, "the flood never reached the ring"
+                taken.append(subscriber.poll())
+                time.sleep(0.01)
+            taken += [subscriber.poll() for _ in range(20)]
+            assert max(taken) <= 3
+        finally:
+            stop.set()
+            flooder.join(WAIT_S)
+        subscriber.undeclare()
+        holders.undeclare()

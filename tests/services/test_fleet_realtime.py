@@ -219,7 +219,7 @@ def test_antnav_up_runs_a_secure_realtime_fleet_with_two_robots_per_process(
     assert cost["robots"][NAMES[0]]["planner_cpu_percent"] == pytest.approx(
         shared["local_planners.1"] / 2
     )
-    assert set(shared) >= {"simulator", "map_server", "global_planner"}
+    assert set(shared) >= {"map_server", "global_planner", "local_planners.2"}
 
 
 @pytest.mark.parametrize(
