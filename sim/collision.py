@@ -143,11 +143,19 @@ def footprint_contact(
     x_m: float,
     y_m: float,
     radius_m: float,
+    *,
+    static_m: float | None = None,
 ) -> Contact | None:
-    """The first thing the footprint touches (grid first, then moving obstacles), or None."""
-    contact = grid_contact(grid, x_m, y_m, radius_m)
-    if contact is not None:
-        return contact
+    """The first thing the footprint touches (grid first, then moving obstacles), or None.
+
+    ``static_m``: the point's :func:`static_distance_m`, if known; the grid's cells are
+    then only searched when it is within reach of the footprint (a hair more, for
+    rounding: the search decides).
+    """
+    if static_m is None or static_m <= radius_m + 1e-9:
+        contact = grid_contact(grid, x_m, y_m, radius_m)
+        if contact is not None:
+            return contact
     for obstacle in obstacles:
         if footprint_hits_obstacle(obstacle, x_m, y_m, radius_m):
             return Contact("moving", obstacle_id=obstacle.id)
@@ -191,6 +199,17 @@ def clearance_m(
     is inside an obstacle).  ``cell_boxes_m`` may pass a precomputed
     :func:`blocked_cell_boxes_m` of ``grid``.
     """
+    nearest_m = static_distance_m(grid, x_m, y_m, cell_boxes_m=cell_boxes_m)
+    for obstacle in obstacles:
+        nearest_m = min(nearest_m, distance_to_obstacle_m(obstacle, x_m, y_m))
+    return nearest_m - radius_m
+
+
+def static_distance_m(
+    grid: OccupancyGrid, x_m: float, y_m: float, *, cell_boxes_m: np.ndarray | None = None
+) -> float:
+    """Distance from the point to the nearest blocked cell or the outside of the map (the
+    static part of :func:`clearance_m`, before the footprint's radius comes off)."""
     boxes = blocked_cell_boxes_m(grid) if cell_boxes_m is None else cell_boxes_m
     map_x_lo, map_y_lo = grid.origin_xy_m
     map_x_hi = map_x_lo + grid.cols * grid.cell_size_m
@@ -202,9 +221,7 @@ def clearance_m(
         dx = np.maximum(np.maximum(boxes[:, 0] - x_m, x_m - boxes[:, 2]), 0.0)
         dy = np.maximum(np.maximum(boxes[:, 1] - y_m, y_m - boxes[:, 3]), 0.0)
         nearest_m = min(nearest_m, float(np.sqrt(np.min(dx * dx + dy * dy))))
-    for obstacle in obstacles:
-        nearest_m = min(nearest_m, distance_to_obstacle_m(obstacle, x_m, y_m))
-    return nearest_m - radius_m
+    return nearest_m
 
 
 def sweep_spacing_m(radius_m: float) -> float:

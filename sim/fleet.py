@@ -65,19 +65,20 @@ class _OthersOf:
 
     @property
     def max_speed_mps(self) -> float:
-        return max(
-            (abs(m.v_mps) for n, m in self._fleet.motions.items() if n != self._name),
-            default=0.0,
-        )
+        return self._fleet.max_speed_except(self._name)
 
-    def footprints_at(self, time_s: float) -> list[ObstacleFootprint]:
+    def footprints_at(
+        self, time_s: float, near: tuple[float, float, float] | None = None
+    ) -> list[ObstacleFootprint]:
         fleet = self._fleet
+        names = fleet.near_robots(time_s, near) if near is not None else fleet.worlds
         footprints = []
-        for name, world in fleet.worlds.items():
+        for name in names:
             if name == self._name:
                 continue
             x_m, y_m = fleet.position_at(name, time_s)
-            footprints.append(ObstacleFootprint("disc", x_m, y_m, world.radius_m, fleet.ids[name]))
+            radius_m = fleet.worlds[name].radius_m
+            footprints.append(ObstacleFootprint("disc", x_m, y_m, radius_m, fleet.ids[name]))
         return footprints
 
     def estimates(self) -> list[MovingObstacleEstimate]:
@@ -110,6 +111,7 @@ class Fleet:
         ((self._start_s, self.control_period_s),) = clocks
         self.steps = 0
         self.ids = {name: ROBOT_ID_BASE + i for i, name in enumerate(self.worlds)}
+        self._radii_m = np.array([world.radius_m for world in self.worlds.values()])
         self._names_by_id = {robot_id: name for name, robot_id in self.ids.items()}
         self.motions: dict[str, _Motion] = {}
         self._period_start_s = self.time_s
@@ -162,6 +164,59 @@ class Fleet:
         self.motions = {
             name: _Motion(world.pose, *world.motion()) for name, world in self.worlds.items()
         }
+        speeds = sorted(((abs(m.v_mps), name) for name, m in self.motions.items()), reverse=True)
+        self._fastest = speeds[:2]
+        self._fill_arc_positions()
+
+    def max_speed_except(self, name: str) -> float:
+        """The fastest robot's speed this period, robot ``name`` left out (0 alone)."""
+        for speed_mps, other in self._fastest:
+            if other != name:
+                return speed_mps
+        return 0.0
+
+    def _fill_arc_positions(self) -> None:
+        """Every moving robot's centre at every time a sweep of this period checks: one
+        ``arc_poses`` call per robot (the same values as one call per time, which was most
+        of a fleet simulator's tick)."""
+        asked: set[float] = set()
+        for name, world in self.worlds.items():
+            if not world.collided:
+                elapsed = world.sweep_elapsed_s(self.motions[name].v_mps)
+                asked.update(world.time_s + float(e) for e in elapsed)
+        times = sorted(asked)
+        elapsed_s = np.array([t - self._period_start_s for t in times])
+        self._time_column = {t: i for i, t in enumerate(times)}
+        self._columns_xy = np.empty((len(self.worlds), len(times), 2))
+        """Each robot's centre (row: fleet order) at each asked time, before collisions."""
+        for row, (name, motion) in enumerate(self.motions.items()):
+            pose = motion.pose
+            if self.worlds[name].collided or (motion.v_mps == 0.0 and motion.w_rps == 0.0):
+                self._columns_xy[row] = (self.worlds[name].pose.x, self.worlds[name].pose.y)
+                continue  # position_at answers these without an arc
+            xs, ys, _ = arc_poses(pose.x, pose.y, pose.theta, motion.v_mps, motion.w_rps,
+                                  elapsed_s)  # fmt: skip
+            self._columns_xy[row, :, 0], self._columns_xy[row, :, 1] = xs, ys
+            for t, x_m, y_m, e in zip(times, xs, ys, elapsed_s, strict=True):
+                if e > 0.0:
+                    self._arc_positions[(name, t)] = (float(x_m), float(y_m))
+
+    def near_robots(self, time_s: float, near: tuple[float, float, float]) -> list[str]:
+        """The robots (fleet order) whose disc at ``time_s`` may come within ``reach`` of
+        (x, y), ``near`` = (x, y, reach): every one that does, and a few that do not (a
+        margin over the exact test, which the caller makes).  A robot that collided
+        this period is asked wherever it is."""
+        column = self._time_column.get(time_s)
+        if column is None:
+            return list(self.worlds)
+        x_m, y_m, reach_m = near
+        centres = self._columns_xy[:, column]
+        gap = np.hypot(centres[:, 0] - x_m, centres[:, 1] - y_m) - self._radii_m
+        kept = gap <= reach_m + 1e-6
+        return [
+            name for i, (name, world) in enumerate(self.worlds.items())
+            if kept[i] or world.collision is not None
+        ]  # fmt: skip
 
     def _pair_robot_contacts(self) -> None:
         """A robot that touched another makes it collide too, at the same instant."""

@@ -28,6 +28,8 @@ from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from typing import Protocol
 
+import numpy as np
+
 from common.grid import Cell, OccupancyGrid
 from common.obstacles import MovingObstacleEstimate, SensedObstacles
 from common.robot import COMMAND_TIMEOUT_S, CONTROL_PERIOD_S, Pose, RobotLimits
@@ -36,11 +38,11 @@ from sim.collision import (
     ObstacleFootprint,
     blocked_cell_boxes_m,
     cell_box_m,
-    cells_meeting_disc,
     clearance_m,
     distance_to_box_m,
     distance_to_obstacle_m,
     footprint_contact,
+    static_distance_m,
     sweep_times_s,
 )
 from sim.kinematics import apply_limits, arc_poses, wrap_angle_rad
@@ -83,8 +85,12 @@ class OtherRobots(Protocol):
         """The fastest of them this period (for the swept check's sampling)."""
         ...
 
-    def footprints_at(self, time_s: float) -> list[ObstacleFootprint]:
-        """Their discs at ``time_s`` within the current period."""
+    def footprints_at(
+        self, time_s: float, near: tuple[float, float, float] | None = None
+    ) -> list[ObstacleFootprint]:
+        """Their discs at ``time_s`` within the current period, in fleet order; with
+        ``near`` (x, y, reach) only those that may come within ``reach`` of (x, y) (a
+        superset of those within it: the others are surely farther)."""
         ...
 
     def estimates(self) -> list[MovingObstacleEstimate]:
@@ -185,11 +191,14 @@ class World:
         """Grey cells that are blocked by now, in order of appearance."""
         return list(self._appeared)
 
-    def obstacle_footprints_at(self, time_s: float) -> list[ObstacleFootprint]:
-        """Every moving obstacle's shape at ``time_s`` (and the fleet's other robots')."""
+    def obstacle_footprints_at(
+        self, time_s: float, near: tuple[float, float, float] | None = None
+    ) -> list[ObstacleFootprint]:
+        """Every moving obstacle's shape at ``time_s`` (and the fleet's other robots': with
+        ``near``, see :meth:`OtherRobots.footprints_at`, only those that may be near)."""
         footprints = [o.footprint_at(time_s) for o in self.moving_obstacles]
         if self.others is not None:
-            footprints += self.others.footprints_at(time_s)
+            footprints += self.others.footprints_at(time_s, near)
         return footprints
 
     def obstacle_states(self) -> list[MovingObstacleEstimate]:
@@ -253,6 +262,16 @@ class World:
         pose = self.pose
         return apply_limits(self.limits, pose.v, pose.w, target_v, target_w, self.control_period_s)
 
+    def sweep_elapsed_s(self, v_mps: float) -> np.ndarray:
+        """The elapsed times of this period at which driving ``v_mps`` is checked for
+        contact (:func:`~sim.collision.sweep_times_s`; the sample time is ``time_s`` +
+        each)."""
+        others_speed_mps = self.others.max_speed_mps if self.others is not None else 0.0
+        return sweep_times_s(
+            v_mps, self.control_period_s, self.radius_m,
+            self._max_obstacle_speed_mps + others_speed_mps,
+        )  # fmt: skip
+
     def _advance(self) -> Pose:
         if self.collided:
             return self.pose
@@ -260,21 +279,21 @@ class World:
         pose = self.pose
         v_mps, w_rps = self.motion()
         t0_s = self._time_s
-        others_speed_mps = self.others.max_speed_mps if self.others is not None else 0.0
-        times_s = sweep_times_s(
-            v_mps, dt_s, self.radius_m, self._max_obstacle_speed_mps + others_speed_mps
-        )
+        times_s = self.sweep_elapsed_s(v_mps)
         xs, ys, thetas = arc_poses(pose.x, pose.y, pose.theta, v_mps, w_rps, times_s)
         for elapsed_s, x, y, theta in zip(times_s, xs, ys, thetas, strict=True):
             x_m, y_m, t_s = float(x), float(y), t0_s + float(elapsed_s)
-            footprints = self.obstacle_footprints_at(t_s)
-            self.min_clearance_m = min(
-                self.min_clearance_m,
-                clearance_m(
-                    self.grid, footprints, x_m, y_m, self.radius_m, cell_boxes_m=self._cell_boxes_m
-                ),
+            # Robots farther than the nearest static obstacle change neither the clearance
+            # nor the contact (a grid contact is found first): their discs are not asked.
+            static_m = static_distance_m(self.grid, x_m, y_m, cell_boxes_m=self._cell_boxes_m)
+            footprints = self.obstacle_footprints_at(t_s, (x_m, y_m, static_m))
+            nearest_m = static_m
+            for footprint in footprints:
+                nearest_m = min(nearest_m, distance_to_obstacle_m(footprint, x_m, y_m))
+            self.min_clearance_m = min(self.min_clearance_m, nearest_m - self.radius_m)
+            contact = footprint_contact(
+                self.grid, footprints, x_m, y_m, self.radius_m, static_m=static_m
             )
-            contact = footprint_contact(self.grid, footprints, x_m, y_m, self.radius_m)
             if contact is not None:
                 self.pose = Pose(x_m, y_m, wrap_angle_rad(float(theta)), v_mps, w_rps)
                 self.path_length_m += abs(v_mps) * float(elapsed_s)
@@ -324,10 +343,12 @@ class World:
         whose shape meets it, with their true velocity.
         """
         x_m, y_m, radius_m = self.pose.x, self.pose.y, self.detection_radius_m
+        # The appeared cells that meet the disc: what cells_meeting_disc would keep of
+        # them (they are all on the map), without looking at every cell of a wide disc.
         cells = sorted(
             cell
-            for cell in cells_meeting_disc(self.grid, x_m, y_m, radius_m)
-            if cell in self._appeared_set
+            for cell in self._appeared_set
+            if distance_to_box_m(x_m, y_m, *cell_box_m(self.grid, cell)) <= radius_m
         )
         moving = [
             o.estimate_at(self._time_s)

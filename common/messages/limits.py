@@ -59,6 +59,15 @@ def require_pose(x: float, y: float, theta: float) -> None:
     require_within(theta, MAX_ANGLE_RAD, "theta", "rad")
 
 
+def require_poses(poses: list[tuple[float, float, float]]) -> None:
+    """:func:`require_pose` for each of ``poses``, fast when all are in range (one chained
+    comparison a pose: a fleet's robot decodes dozens of announced plans a tick)."""
+    m, a = MAX_COORDINATE_M, MAX_ANGLE_RAD
+    for x, y, theta in poses:
+        if not (-m <= x <= m and -m <= y <= m and -a <= theta <= a):
+            require_pose(x, y, theta)  # out of range or not finite: its own verdict
+
+
 def require_velocity(v: float, w: float, v_name: str = "v", w_name: str = "w") -> None:
     require_within(v, MAX_SPEED_MPS, v_name, "m/s")
     require_within(w, MAX_YAW_RATE_RPS, w_name, "rad/s")

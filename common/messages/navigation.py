@@ -16,7 +16,7 @@ from common.messages.fields import (
     ReasonCode,
     Text,
 )
-from common.messages.limits import MAX_POSES, require_pose, require_velocity
+from common.messages.limits import MAX_POSES, require_pose, require_poses, require_velocity
 from common.messages.stamp import Time
 
 
@@ -56,8 +56,7 @@ class LocalPlan(msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_only
     radius_m: NonNegative = 0.0
 
     def __post_init__(self) -> None:
-        for x, y, theta in self.poses:
-            require_pose(x, y, theta)
+        require_poses(self.poses)
 
 
 class NavigationStatus(msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_only=True):

@@ -340,7 +340,7 @@ def contact_time_kernel(
                 static = static_clearance_m(
                     x, y, origin_x_m, origin_y_m, cell_size_m, rows, cols, horizon_m,
                     cell_blocked, cell_floor_m, candidate_start, candidate_x_m, candidate_y_m,
-                    horizon_m,
+                    contact_below_m,
                 )  # fmt: skip
             # standing still: the pose, so the static clearance, stays what it was
             below = static if static < contact_below_m else contact_below_m

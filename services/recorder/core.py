@@ -152,6 +152,7 @@ class RecorderCore:
         self._clock = clock
         self._lock = threading.Lock()
         self._types: dict[str, type[msgspec.Struct] | None] = {}
+        self._viz_channels: set[str] = set()
         self._counts: Counter[str] = Counter()
 
     def on_sample(
@@ -202,7 +203,10 @@ class RecorderCore:
             return
         topic_name = topic_name_for_key(self.topics, key) or ""
         for viz_topic, schema_name, message in self.bridge.convert(topic_name, key, msg, log_ns):
-            self.recorder.add_topic(viz_topic, schema_name, foxglove.load_schema(schema_name))
+            if viz_topic not in self._viz_channels:  # parsing the schema for every message
+                # was more than half of the recorder's CPU in a fleet
+                self.recorder.add_topic(viz_topic, schema_name, foxglove.load_schema(schema_name))
+                self._viz_channels.add(viz_topic)
             self.recorder.write(viz_topic, msgspec.json.encode(message), log_ns, log_ns)
             self._counts[f"viz:{viz_topic}"] += 1
 

@@ -29,6 +29,7 @@ import math
 import threading
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
@@ -38,8 +39,7 @@ from services.local_planner.config.navigator_sections import CooperationConfig
 from services.local_planner.kernels import MOVING_COLUMNS, MOVING_SHAPE_DISC
 
 
-@dataclass(frozen=True)
-class PeerPlan:
+class PeerPlan(NamedTuple):
     """One peer's announcement as received: poses (n, 3), ``step_s`` apart from ``stamp_s``."""
 
     name: str
@@ -65,32 +65,28 @@ class PeerPrediction:
     """Where the announced peers of higher priority than this robot are now."""
 
 
-def _leg_rows(
-    times_s: np.ndarray, xy: np.ndarray, size_m: float, hold_last: bool
-) -> list[list[float]]:
+def _leg_rows(times_s: np.ndarray, xy: np.ndarray, size_m: float, hold_last: bool) -> np.ndarray:
     """Rows for the polyline ``xy`` (n, 2) passed at ``times_s``: leg i holds from
     ``times_s[i]`` to ``times_s[i + 1]``; after the last point it goes on at the last leg's
     velocity (``hold_last`` False) or stands there (True)."""
-    rows: list[list[float]] = []
-    for i in range(len(times_s) - 1):
-        t0, t1 = float(times_s[i]), float(times_s[i + 1])
-        if t1 <= t0:
-            continue
-        vx = (xy[i + 1, 0] - xy[i, 0]) / (t1 - t0)
-        vy = (xy[i + 1, 1] - xy[i, 1]) / (t1 - t0)
-        rows.append(
-            [xy[i, 0] - vx * t0, xy[i, 1] - vy * t0, vx, vy, MOVING_SHAPE_DISC, size_m, t1,
-             max(t0, 0.0)]
-        )  # fmt: skip
+    t0, t1 = times_s[:-1], times_s[1:]
+    legs = t1 > t0
+    t0, t1 = t0[legs], t1[legs]
+    start, end = xy[:-1][legs], xy[1:][legs]
+    v = (end - start) / (t1 - t0)[:, None]
+    rows = np.empty((len(t0) + 1, MOVING_COLUMNS))
+    rows[:-1, 0:2] = start - v * t0[:, None]
+    rows[:-1, 2:4] = v
+    rows[:-1, 6] = t1
+    rows[:-1, 7] = np.maximum(t0, 0.0)
     last_t = max(float(times_s[-1]), 0.0)
-    if hold_last or not rows:
-        rows.append([xy[-1, 0], xy[-1, 1], 0.0, 0.0, MOVING_SHAPE_DISC, size_m, math.inf, last_t])
-    else:
-        vx, vy = rows[-1][2], rows[-1][3]
-        rows.append(
-            [xy[-1, 0] - vx * last_t, xy[-1, 1] - vy * last_t, vx, vy, MOVING_SHAPE_DISC,
-             size_m, math.inf, last_t]
-        )  # fmt: skip
+    last_v = np.zeros(2) if hold_last or not len(t0) else v[-1]
+    rows[-1, 0:2] = xy[-1] - last_v * last_t
+    rows[-1, 2:4] = last_v
+    rows[-1, 6] = math.inf
+    rows[-1, 7] = last_t
+    rows[:, 4] = MOVING_SHAPE_DISC
+    rows[:, 5] = size_m
     return rows
 
 
@@ -113,7 +109,7 @@ def announced_rows(
     xy = plan.poses[:, :2]
     ahead = times > 0.0
     if not ahead.any():  # the whole announcement is past: where it ended, at rest
-        return np.array(_leg_rows(np.zeros(1), xy[-1:], size_m, True))
+        return _leg_rows(np.zeros(1), xy[-1:], size_m, True)
     first = int(np.argmax(ahead))
     start = xy[0]  # stamped after now (a clock slightly ahead): it stands there until then
     if first > 0:  # where it is now, between two announced poses
@@ -127,8 +123,12 @@ def announced_rows(
         stop_s = speed / decel_mps2
         brake_t = np.linspace(0.0, stop_s, brake_legs + 1)
         brake_d = speed * brake_t - 0.5 * decel_mps2 * brake_t**2
-        rows += _leg_rows(brake_t, _along(route_xy, brake_d), size_m, True)
-    return np.array(rows, dtype=np.float64).reshape(-1, MOVING_COLUMNS)
+        rows = np.vstack([rows, _leg_rows(brake_t, _along(route_xy, brake_d), size_m, True)])
+    return rows
+
+
+def _tick_of(plan: PeerPlan) -> int:
+    return plan.tick
 
 
 class PeerPlans:
@@ -162,30 +162,31 @@ class PeerPlans:
 
     def on_plan(self, name: str, msg: LocalPlan) -> None:
         """Keep ``name``'s announcement (and the one before it: see :meth:`predict`)."""
-        if name == self.robot or name not in self._priority:
-            with self._lock:
-                self.ignored += 1
-            return
+        priority = self._priority.get(name)
+        plan = None
+        if priority is not None and name != self.robot and msg.poses:
+            plan = PeerPlan(
+                name=name,
+                priority=priority,
+                tick=msg.tick,
+                stamp_s=msg.stamp.sec + msg.stamp.nsec * 1e-9,
+                poses=np.array(msg.poses, dtype=np.float64).reshape(-1, 3),
+                step_s=msg.step_s if msg.step_s > 0.0 else self._period_s,
+                radius_m=msg.radius_m,
+            )
         with self._lock:
+            if priority is None or name == self.robot:
+                self.ignored += 1
+                return
             self._heard[name] = max(self._heard.get(name, -1), msg.tick)
             self._lock.notify_all()
-        if not msg.poses:
-            with self._lock:
+            if plan is None:  # an empty announcement: heard, nothing to predict from
                 self.ignored += 1
-            return
-        plan = PeerPlan(
-            name=name,
-            priority=self._priority[name],
-            tick=msg.tick,
-            stamp_s=msg.stamp.sec + msg.stamp.nsec * 1e-9,
-            poses=np.array(msg.poses, dtype=np.float64).reshape(-1, 3),
-            step_s=msg.step_s if msg.step_s > 0.0 else self._period_s,
-            radius_m=msg.radius_m,
-        )
-        with self._lock:
+                return
             self.received += 1
-            kept = [p for p in self._plans.get(name, []) if p.tick != msg.tick] + [plan]
-            self._plans[name] = sorted(kept, key=lambda p: p.tick)[-2:]
+            kept = [p for p in self._plans.get(name, ()) if p.tick != msg.tick]
+            kept.append(plan)
+            self._plans[name] = sorted(kept, key=_tick_of)[-2:] if len(kept) > 1 else kept
 
     def forget(self) -> None:
         """Drop every announcement (a new world began)."""
@@ -228,12 +229,14 @@ class PeerPlans:
         blocks: list[np.ndarray] = []
         names: list[str] = []
         higher: list[tuple[float, float]] = []
-        with self._lock:
-            peers = sorted(self._plans, key=self._priority.__getitem__)
-        for name in peers:
-            plan = self.latest_before(name, tick)
+        with self._lock:  # the lists are replaced on update, never changed: safe to read
+            announced = sorted(self._plans.items(), key=lambda item: self._priority[item[0]])
+        for _, plans in announced:
+            earlier = [p for p in plans if p.tick < tick]
+            plan = earlier[-1] if earlier else None
             if plan is None or now_s - plan.stamp_s > self.config.fresh_s:
                 continue
+            name = plan.name
             if near is not None:
                 gap = np.hypot(plan.poses[:, 0] - near[0], plan.poses[:, 1] - near[1])
                 if float(gap.min()) > near[2] + plan.radius_m:
