@@ -190,9 +190,9 @@ def run(args: argparse.Namespace, options: BusOptions, scenario: object) -> int:
         service = SimulatorService(session, topics, scenario, args, shutdown, counters)
         extra = service.status_counters
         try:
-            with (
-                StatusReporter(session, topics, SERVICE, counters, extra) as status,
+            with (  # the token outlives the last status: a reader trusting the token takes it
                 declare_alive(session, topics, SERVICE),
+                StatusReporter(session, topics, SERVICE, counters, extra) as status,
             ):
                 status.set_state("ready")
                 log.info(
@@ -219,10 +219,10 @@ def run_fleet(args: argparse.Namespace, options: BusOptions, scenario: Scenario)
         service = FleetSimulatorService(session, topics, scenario, args, shutdown, counters)
         try:
             with (
+                declare_alive(session, topics, SERVICE),  # outlives the last status
                 StatusReporter(
                     session, topics, SERVICE, counters, service.status_counters
                 ) as status,
-                declare_alive(session, topics, SERVICE),
             ):
                 status.set_state("ready")
                 log.info("%s, a fleet of %d, %s (%s)", scenario.name, len(service.links),

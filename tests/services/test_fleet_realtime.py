@@ -198,6 +198,8 @@ def test_antnav_up_runs_a_secure_realtime_fleet_with_two_robots_per_process(
         cwd=REPO, capture_output=True, text=True, timeout=600,
     )  # fmt: skip
     assert done.returncode == 0, done.stdout + done.stderr
+    # the simulator's last status comes while it holds its token: no stranger's to refuse
+    assert "ignored a message" not in done.stderr, done.stderr
     result = json.loads(done.stdout)
     assert [robot["name"] for robot in result["robots"]] == NAMES
     assert all(robot["reached"] for robot in result["robots"])
