@@ -154,7 +154,7 @@ class TickReporting:
         dwa = self._nav.dwa if self._nav is not None else None
         if dwa is None:
             return LocalPlan(stamp=stamp, tick=tick, poses=[], admissible=0, samples=0)
-        poses = [(float(x), float(y), float(t)) for x, y, t in dwa.trajectory[:, :3]]
+        poses = [tuple(pose) for pose in dwa.trajectory[:, :3].tolist()]  # Python floats
         navigator = self.navigator
         assert navigator is not None
         return LocalPlan(
