@@ -190,6 +190,7 @@ def clearance_m(
     radius_m: float,
     *,
     cell_boxes_m: np.ndarray | None = None,
+    static_m: float | None = None,
 ) -> float:
     """Distance from the footprint's edge to the nearest obstacle (metric, Tables 3–4).
 
@@ -197,9 +198,12 @@ def clearance_m(
     moving obstacle.  The value is ``distance(centre, obstacle) - radius_m``; it
     is ``<= 0`` exactly when the footprint collides (``-radius_m`` when the centre
     is inside an obstacle).  ``cell_boxes_m`` may pass a precomputed
-    :func:`blocked_cell_boxes_m` of ``grid``.
+    :func:`blocked_cell_boxes_m` of ``grid``, ``static_m`` the point's
+    :func:`static_distance_m` if the caller has it.
     """
-    nearest_m = static_distance_m(grid, x_m, y_m, cell_boxes_m=cell_boxes_m)
+    if static_m is None:
+        static_m = static_distance_m(grid, x_m, y_m, cell_boxes_m=cell_boxes_m)
+    nearest_m = static_m
     for obstacle in obstacles:
         nearest_m = min(nearest_m, distance_to_obstacle_m(obstacle, x_m, y_m))
     return nearest_m - radius_m

@@ -287,10 +287,9 @@ class World:
             # nor the contact (a grid contact is found first): their discs are not asked.
             static_m = static_distance_m(self.grid, x_m, y_m, cell_boxes_m=self._cell_boxes_m)
             footprints = self.obstacle_footprints_at(t_s, (x_m, y_m, static_m))
-            nearest_m = static_m
-            for footprint in footprints:
-                nearest_m = min(nearest_m, distance_to_obstacle_m(footprint, x_m, y_m))
-            self.min_clearance_m = min(self.min_clearance_m, nearest_m - self.radius_m)
+            clearance = clearance_m(self.grid, footprints, x_m, y_m, self.radius_m,
+                                    static_m=static_m)  # fmt: skip
+            self.min_clearance_m = min(self.min_clearance_m, clearance)
             contact = footprint_contact(
                 self.grid, footprints, x_m, y_m, self.radius_m, static_m=static_m
             )

@@ -15,11 +15,13 @@ import random
 
 import pytest
 
+from common.robot import Pose
 from sim import world as world_module
 from sim.collision import cells_meeting_disc
 from sim.fleet import Fleet
 from sim.random_fleet import random_fleet
-from sim.scenario import Scenario, build_fleet, parse_scenario
+from sim.scenario import Scenario, build_fleet, build_world, parse_scenario
+from sim.shipped import load_named_scenario
 
 ROOM = """
 name = "room"
@@ -51,6 +53,11 @@ def _plain_arcs(fleet: Fleet) -> None:
     fleet._time_column = {}
 
 
+def _plain_max_speed(fleet: Fleet, name: str) -> float:
+    """The fastest other robot, by looking at every one (no top-two list)."""
+    return max((abs(m.v_mps) for n, m in fleet.motions.items() if n != name), default=0.0)
+
+
 def _snapshot(fleet: Fleet) -> list[tuple[object, ...]]:
     rows = []
     for name, world in fleet.worlds.items():
@@ -74,6 +81,7 @@ def _drive(
     with monkeypatch.context() as patch:
         if plain:
             patch.setattr(Fleet, "_fill_arc_positions", _plain_arcs)
+            patch.setattr(Fleet, "max_speed_except", _plain_max_speed)
             contact = world_module.footprint_contact
             patch.setattr(
                 world_module,
@@ -129,3 +137,24 @@ def test_near_robots_holds_every_robot_within_reach() -> None:
                     assert name in near
                     asked += 1
     assert asked > 100
+
+
+def test_the_sensor_reports_the_appeared_cells_the_full_disc_search_finds() -> None:
+    world = build_world(load_named_scenario("paper-20x20-dynamic"))
+    for _ in range(300):  # 30 s: its grey cells have appeared
+        world.step_without_command()
+    appeared = set(world.appeared_cells)
+    assert appeared
+    rng = random.Random(5)
+    seen = 0
+    for _ in range(400):
+        world.pose = Pose(rng.uniform(0.0, 20.0), rng.uniform(0.0, 20.0), 0.0, 0.0, 0.0)
+        expected = sorted(
+            cell
+            for cell in cells_meeting_disc(world.grid, world.pose.x, world.pose.y,
+                                           world.detection_radius_m)
+            if cell in appeared
+        )  # fmt: skip
+        assert world.sense().cells == expected
+        seen += bool(expected)
+    assert seen > 20  # many of the poses see some

@@ -131,6 +131,12 @@ def _tick_of(plan: PeerPlan) -> int:
     return plan.tick
 
 
+def _newest_before(plans: list[PeerPlan], tick: int) -> PeerPlan | None:
+    """The newest of ``plans`` (sorted by tick) announced before ``tick``."""
+    earlier = [p for p in plans if p.tick < tick]
+    return earlier[-1] if earlier else None
+
+
 class PeerPlans:
     """The fleet's latest announced trajectories, as this robot has received them."""
 
@@ -208,8 +214,8 @@ class PeerPlans:
     def latest_before(self, name: str, tick: int) -> PeerPlan | None:
         """``name``'s newest announcement of a tick before ``tick``."""
         with self._lock:
-            earlier = [p for p in self._plans.get(name, []) if p.tick < tick]
-        return earlier[-1] if earlier else None
+            plans = self._plans.get(name, [])
+        return _newest_before(plans, tick)
 
     def predict(
         self,
@@ -232,8 +238,7 @@ class PeerPlans:
         with self._lock:  # the lists are replaced on update, never changed: safe to read
             announced = sorted(self._plans.items(), key=lambda item: self._priority[item[0]])
         for _, plans in announced:
-            earlier = [p for p in plans if p.tick < tick]
-            plan = earlier[-1] if earlier else None
+            plan = _newest_before(plans, tick)
             if plan is None or now_s - plan.stamp_s > self.config.fresh_s:
                 continue
             name = plan.name
