@@ -24,7 +24,6 @@ from typing import TYPE_CHECKING
 if TYPE_CHECKING:
     import zenoh
 
-    from common.bus import TokenHolders
     from common.messages import ServiceStatus
     from common.topics import Topics
 
@@ -69,17 +68,21 @@ class CpuWindow:
 
 
 class PacingWatch:
-    """The simulator's newest status (its ``cmd_interval_*`` counters)."""
+    """The simulator's newest status (its ``cmd_interval_*`` counters), its last one too:
+    that may come just after its token went (:class:`TokenHolders`' departed grace)."""
 
-    def __init__(self, session: zenoh.Session, topics: Topics, simulators: TokenHolders) -> None:
-        from common.bus import TypedSubscriber
+    def __init__(self, session: zenoh.Session, topics: Topics) -> None:
+        from common.bus import SENDER_GRACE_S, TokenHolders, TypedSubscriber
         from common.messages import ServiceStatus
 
         self._lock = threading.Lock()
         self._counters: dict[str, int] = {}
+        self._simulators = TokenHolders(
+            session, topics, "simulator", departed_grace_s=SENDER_GRACE_S
+        )
         self._subscriber = TypedSubscriber(
             session, topics.status("simulator"), ServiceStatus, self._on_status,
-            senders=simulators,
+            senders=self._simulators,
         )  # fmt: skip
 
     def _on_status(self, status: ServiceStatus) -> None:
@@ -95,6 +98,7 @@ class PacingWatch:
 
     def close(self) -> None:
         self._subscriber.undeclare()
+        self._simulators.undeclare()
 
 
 __all__ = ["CpuWindow", "PacingWatch", "process_cpu_s"]

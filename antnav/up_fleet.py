@@ -94,7 +94,7 @@ class FleetOutcomes:
         """Local planner process → the robots it hosts."""
         self.cpu = CpuWindow()
         """Each process's CPU while the fleet drives (started and stopped by the caller)."""
-        self.pacing = PacingWatch(session, topics, simulators)
+        self.pacing = PacingWatch(session, topics)
         self.outcomes: dict[str, list[MissionOutcome]] = {name: [] for name in robots}
         self._changed = threading.Condition()
         self._subscribers: list[TypedSubscriber[MissionOutcome]] = [

@@ -4,6 +4,7 @@ the trust rule of the control path) and waiting for services (:func:`wait_for_se
 from __future__ import annotations
 
 import threading
+import time
 from collections.abc import Callable, Iterable
 
 import zenoh
@@ -71,6 +72,11 @@ class TokenHolders:
     info; the secure profile's ACLs are that), but no stray message from
     another program or deployment can steer, end or freeze a mission.
     ``on_change(holders)`` runs on each change, on a Zenoh thread.
+
+    ``departed_grace_s`` (for observers, never on the control path): a session whose
+    token went less than that long ago still counts as a sender.  A service's last
+    status goes out before its token does, but the token's removal travels as control
+    traffic and may overtake it.
     """
 
     def __init__(
@@ -79,11 +85,16 @@ class TokenHolders:
         topics: Topics,
         service: str,
         on_change: Callable[[frozenset[str]], None] | None = None,
+        *,
+        departed_grace_s: float = 0.0,
     ) -> None:
         self.service = service
         self._prefix = topics.alive(service) + "/"
         self._lock = threading.Condition()
         self._zids: frozenset[str] = frozenset()
+        self._grace_s = departed_grace_s
+        self._departed: dict[str, float] = {}
+        """Session → when its token went (monotonic s)."""
         self._listeners: list[Callable[[frozenset[str]], None]] = (
             [on_change] if on_change is not None else []
         )
@@ -96,8 +107,11 @@ class TokenHolders:
         with self._lock:
             if sample.kind == zenoh.SampleKind.PUT:
                 self._zids = self._zids | {zid}
+                self._departed.pop(zid, None)
             else:
                 self._zids = self._zids - {zid}
+                if self._grace_s > 0.0:
+                    self._departed[zid] = time.monotonic()
             zids = self._zids
             self._lock.notify_all()
             listeners = list(self._listeners)
@@ -117,7 +131,13 @@ class TokenHolders:
     def sent(self, sample: zenoh.Sample) -> bool:
         """Whether ``sample`` was published by a holder of the token."""
         zid = sender_of(sample)
-        return zid is not None and zid in self.zids
+        if zid is None:
+            return False
+        with self._lock:
+            if zid in self._zids:
+                return True
+            went = self._departed.get(zid)
+        return went is not None and time.monotonic() - went <= self._grace_s
 
     def replied(self, reply: zenoh.Reply) -> bool:
         """Whether ``reply`` (to a query) came from a holder of the token."""

@@ -44,6 +44,13 @@ def _command(tick: int) -> VelocityCommand:
     return VelocityCommand(stamp=Time.from_seconds(0.1 * tick), tick=tick, v_mps=0.5, w_rps=0.0)
 
 
+def _status(tick: int) -> NavigationStatus:
+    return NavigationStatus(
+        stamp=Time.from_seconds(0.1 * tick), tick=tick, status="following", reason="",
+        replans=0, distance_to_goal_m=1.0,
+    )  # fmt: skip
+
+
 def _wait(predicate: object, what: str) -> None:
     deadline = time.monotonic() + WAIT_S
     while not predicate():  # type: ignore[operator]
@@ -140,6 +147,39 @@ def test_a_message_that_overtook_its_senders_token_is_delivered_when_the_token_c
         assert [m.tick for m in got] == [7] and counters.refusals(FOREIGN) == 0
         subscriber.undeclare()
         holders.undeclare()
+
+
+def test_an_observers_holders_take_a_last_message_that_came_after_the_token_went() -> None:
+    """A service's last status can arrive after its token's removal (control traffic
+    overtakes it): with ``departed_grace_s`` it is still the holder's, without it a
+    stranger's, and after the grace it is a stranger's too."""
+    with hub_and_two_clients() as (hub, simulator, _):
+        topics = hub.bus.topics
+        graced_got: list[NavigationStatus] = []
+        plain_counters = BusCounters()
+        graced = TokenHolders(hub.session, topics, "simulator", departed_grace_s=0.5)
+        plain = TokenHolders(hub.session, topics, "simulator")
+        subscribers = [
+            TypedSubscriber(hub.session, topics.nav_status, NavigationStatus,
+                            graced_got.append, senders=graced),
+            TypedSubscriber(hub.session, topics.nav_status, NavigationStatus, lambda _: None,
+                            counters=plain_counters, senders=plain),
+        ]  # fmt: skip
+        publisher = Publisher(simulator, topics.nav_status, NavigationStatus)
+        with declare_alive(simulator, topics, "simulator"):
+            _wait(lambda: graced.zids and plain.zids, "the token")
+        _wait(lambda: not graced.zids and not plain.zids, "the token to go")
+        publisher.publish(_status(1))
+        _wait(lambda: graced_got, "the late status through the grace")
+        _wait(lambda: plain_counters.refusals(FOREIGN) == 1, "the plain holders' refusal")
+        time.sleep(0.6)  # the grace is over
+        publisher.publish(_status(2))
+        time.sleep(0.3)
+        assert [m.tick for m in graced_got] == [1]
+        for subscriber in subscribers:
+            subscriber.undeclare()
+        graced.undeclare()
+        plain.undeclare()
 
 
 def test_a_polled_subscriber_keeps_the_newest_until_polled_and_checks_them_as_ever() -> None:
