@@ -179,8 +179,10 @@ def test_without_the_simulator_the_local_planner_stops_commanding_and_resumes(
         time.sleep(1.0)
         last_tick = run.odom.messages()[-1].tick
         back = _recover(run, "simulator", sig)
-        # Nothing commanded while the simulator was gone (a command in flight may land).
-        assert not run.cmd.between(gone + 0.1, back), "the local planner commanded a lost robot"
+        # Nothing commanded while the simulator was gone but the answer to its last tick,
+        # in flight when it went (on a busy machine that may land any time later).
+        late = [c.tick for c in run.cmd.between(gone, back)]
+        assert late in ([], [last_tick]), f"the local planner commanded a lost robot: {late}"
         if sig == signal.SIGKILL:  # a restarted simulator starts the scenario again
             run.wait_until(lambda: bool(run.odom.since(gone)), 60.0, "the new simulator")
             assert run.odom.since(gone)[0].tick == 0, "a new mission starts at tick 0"
