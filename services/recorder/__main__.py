@@ -1,7 +1,8 @@
 """`python -m services.recorder --output FILE.mcap`: record everything under the namespace.
 
 Subscribes to ``{ns}/**``, asks the map queryable once for the latched map
-(so a recorder started after the map server still has it), announces the
+(so a recorder started after the map server still has it; one copy of it
+either way, :mod:`services.recorder.latched_map`), announces the
 ``recorder`` liveliness token when ready, publishes its ``ServiceStatus``
 twice a second, flushes the file every 0.25 s (:mod:`common.recording`) and on
 SIGINT/SIGTERM finishes the file (summary, indexes) before it exits.
@@ -82,6 +83,7 @@ from services.recorder.core import (
     VizOptions,
     sample_source,
 )
+from services.recorder.latched_map import LatchedMapGate
 
 SERVICE = "recorder"
 STATUS_PERIOD_S = 0.5
@@ -216,6 +218,7 @@ def _record(
     topics = options.topics
     queue = pipeline.queue
     counters = BusCounters()
+    latched_map = LatchedMapGate()
     status = Publisher(session, topics.status(SERVICE), ServiceStatus, counters=counters)
 
     def publish_status(state: str) -> None:
@@ -224,24 +227,33 @@ def _record(
                 stamp=Time.now(),
                 service=SERVICE,
                 state=state,  # type: ignore[arg-type]
-                counters={**pipeline.counters(), **counters.as_status_counters()},
+                counters={
+                    **pipeline.counters(),
+                    **latched_map.counters(),
+                    **counters.as_status_counters(),
+                },
             )
+        )
+
+    def offer(sample: zenoh.Sample, key: str, payload: bytes) -> None:
+        queue.offer(
+            key, payload, time.time_ns(), str(sample.encoding), sample_source(sample.source_info)
         )
 
     def on_sample(sample: zenoh.Sample) -> None:
         # Constant time, never blocking: the writer thread does the rest.
         if sample.kind == zenoh.SampleKind.PUT:
-            queue.offer(
-                str(sample.key_expr),
-                sample.payload.to_bytes(),
-                time.time_ns(),
-                str(sample.encoding),
-                sample_source(sample.source_info),
-            )
+            key, payload = str(sample.key_expr), sample.payload.to_bytes()
+            if key == topics.map:
+                latched_map.live(payload, lambda: offer(sample, key, payload))
+            else:
+                offer(sample, key, payload)
 
     def on_map_reply(reply: zenoh.Reply) -> None:
-        if reply.ok is not None:
-            on_sample(reply.ok)
+        sample = reply.ok
+        if sample is not None and sample.kind == zenoh.SampleKind.PUT:
+            payload = sample.payload.to_bytes()
+            latched_map.reply(payload, lambda: offer(sample, topics.map, payload))
 
     publish_status("starting")
     delivered = threading.Event()  # Zenoh's callback thread has handed over its last sample
