@@ -17,8 +17,8 @@ When to ask for a new global plan (:mod:`.behaviours.progress`):
 * the remaining global path crosses a newly sensed blocked cell;
 * no progress (``progress.distance_m`` in ``progress.window_s``); with the
   recovery behaviour the robot then first turns away from the nearest obstacle
-  and backs off (:mod:`.behaviours.recovery`); no progress ``max_stalls`` times
-  at one place: stuck;
+  and backs off (:mod:`.behaviours.recovery`), or beside a robot at rest drives
+  round it first (:mod:`.behaviours.detour`); ``max_stalls`` times at one place: stuck;
 * nothing admissible for ``progress.blocked_patience_s`` (the robot is braking).
 
 Each period the behaviours shape what the DWA is asked: the speed caps
@@ -38,7 +38,6 @@ of the heading before it reports ``reached``).
 
 from __future__ import annotations
 
-import functools
 import itertools
 import math
 from dataclasses import dataclass, field
@@ -51,7 +50,9 @@ from common.grid import Cell, OccupancyGrid
 from common.obstacles import MovingObstacleEstimate, SensedObstacles
 from common.paths import prune_path
 from common.robot import Pose, RobotLimits
+from services.local_planner.behaviours import resting_obstacles
 from services.local_planner.behaviours.cooperation import PeerPrediction
+from services.local_planner.behaviours.detour import Detour, stuck_reason
 from services.local_planner.behaviours.footprint import (
     fit_footprint,
     fit_room_path,
@@ -61,7 +62,6 @@ from services.local_planner.behaviours.goal_pose import GoalTurn, approach_speed
 from services.local_planner.behaviours.lookahead import visible_target
 from services.local_planner.behaviours.progress import ProgressMonitor
 from services.local_planner.behaviours.recovery import Recovery
-from services.local_planner.behaviours.resting_obstacles import cells_under, replan_blocked
 from services.local_planner.behaviours.rotate_in_place import RotateInPlace
 from services.local_planner.behaviours.speed_caps import (
     SpeedCaps,
@@ -74,7 +74,6 @@ from services.local_planner.behaviours.yielding import Yielding, all_at_rest
 from services.local_planner.config import DWAConfig, PlannerConfig, as_planner_config
 from services.local_planner.dwa import DWAPlanner, DWAResult
 from services.local_planner.free_space import escape_heading_rad, segment_has_room
-from services.local_planner.rollout import field_clearance_m
 from services.local_planner.tracking import NearestNodeTracker, SubgoalTracker, initial_heading
 
 NavStatus = Literal["following", "braking", "replanning", "recovering", "reached", "stuck"]
@@ -143,6 +142,7 @@ class Navigator:
         self.progress = ProgressMonitor(nav.progress)
         self.recovery = Recovery(nav.recovery, self.limits, self.config.window.control_period_s)
         self.yielding = Yielding(nav.cooperation)
+        self.detour = Detour(nav.cooperation, nav.progress.window_s)
         self._peers: PeerPrediction | None = None
         self.rotate_in_place = RotateInPlace(nav.rotate_in_place)
         if self.goal_theta_rad is not None:
@@ -340,7 +340,10 @@ class Navigator:
         target_xy = visible_target(self._tracker, field, pose, self.margin_m)
         nodes_ahead: np.ndarray | None = self._path_tracker.nodes_ahead()
         yield_xy = self.yielding.target(pose, time_s, self.tolerance_m)
-        if yield_xy is not None:  # giving way (behaviours.yielding): back, not along the path
+        yield_xy = yield_xy or self.detour.target(pose, time_s, self.tolerance_m)
+        if self.detour.over():  # its plan was made before it: one from here, past the obstacle
+            return self._request_replan(pose, "round a robot at rest: a plan from beyond it")
+        if yield_xy is not None:  # giving way or round a robot at rest: not along the path
             target_xy, nodes_ahead = yield_xy, None
         cap_mps = self.speed_caps.cap_mps
         if self._goal_turn is not None:  # a goal heading: slow down to stop at the goal point
@@ -379,18 +382,19 @@ class Navigator:
         return NavCommand(*turn, "following")
 
     def _stalled(self, pose: Pose, time_s: float) -> NavCommand:
-        """No progress: replan and (recovery) turn away from the obstacle, or give way to a
-        robot of higher priority (yielding), or give up as stuck."""
+        """No progress: give way to a robot of higher priority (yielding), or drive round one
+        at rest, or replan and (recovery) turn away from the obstacle, or give up as stuck."""
+        self.detour.end()
         if self.progress.stalled_out(pose):
-            stalls = self.progress.stalls - 1
-            why = f"no progress at ({pose.x:.2f}, {pose.y:.2f}) m after {stalls} replans"
-            return NavCommand(0.0, 0.0, "stuck", replan_reason=f"{why} and recovery turns")
+            why = stuck_reason(pose, self.progress.stalls - 1, self._resting)
+            return NavCommand(0.0, 0.0, "stuck", replan_reason=why)
         if self.yielding.start(pose, time_s, self._peers):
             return self._request_replan(pose, "no progress: giving way")
-        room = functools.partial(field_clearance_m, self.planner.clearance_field(self.known_grid))
+        field = self.planner.clearance_field(self.known_grid)
         toward = self._tracker.current_xy_m if self._tracker is not None else self.goal_xy()
-        if self.yielding.detour(pose, time_s, toward, self._resting, room, self.margin_m):
-            return self._request_replan(pose, "no progress: round a robot at rest")
+        if self.detour.start(pose, time_s, toward, self._resting, field, self.margin_m):
+            self.progress.restart(pose, time_s)  # the plan is asked for at its end
+            return self._brake(pose, "recovering", None)
         self.recovery.start(self.escape_heading_rad(pose.x, pose.y))
         return self._request_replan(pose, "no progress")
 
@@ -419,22 +423,16 @@ class Navigator:
         """What a replan from ``start`` blocks beyond the map: the sensed cells and (with
         ``resting``) the cells under obstacles at rest, never ``start`` or the goal's cell."""
         under = self.resting_cells() if resting else set()
-        return replan_blocked(self.sensed_cells, under, (start, self.goal))
+        return resting_obstacles.replan_blocked(self.sensed_cells, under, (start, self.goal))
 
     def resting_cells(self) -> set[Cell]:
         """Cells under moving obstacles at rest in the latest reading (behaviour
         ``resting_obstacles``): blocked in a replan only."""
-        return cells_under(self.static_grid, self._resting)
+        return resting_obstacles.cells_under(self.static_grid, self._resting)
 
     def replan_start(self, pose: Pose) -> Cell:
         """The cell to plan from: the robot's cell, or the nearest free known cell."""
-        cell = self.known_grid.xy_to_cell(pose.x, pose.y)
-        if self.known_grid.is_free(cell):
-            return cell
-        free = np.argwhere(~self.known_grid.blocked)
-        centres = np.array([self.known_grid.cell_center_xy((r, c)) for r, c in free])
-        nearest = int(np.argmin(np.hypot(centres[:, 0] - pose.x, centres[:, 1] - pose.y)))
-        return (int(free[nearest][0]), int(free[nearest][1]))
+        return resting_obstacles.start_cell(self.known_grid, pose.x, pose.y)
 
 
 __all__ = [

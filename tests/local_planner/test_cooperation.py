@@ -157,25 +157,55 @@ def test_a_door_crossed_both_ways_by_the_traditional_dwa_is_unlocked_by_giving_w
 
 
 def test_a_robot_parked_in_a_passage_is_passed_on_the_side_with_room() -> None:
+    from common.map_formats.text_grid import parse_text_grid
     from common.robot import Pose
-    from services.local_planner.behaviours.yielding import Yielding
+    from services.local_planner.behaviours.detour import Detour
+    from services.local_planner.distance_field import ClearanceField, build_clearance_field
 
-    # Going north (+y) through a gap x in [31, 33]; a robot parked at (31.8, 60.6).
-    parked = MovingObstacleEstimate(31, 31.8, 60.6, 0.0, 0.0, "disc", 0.25)
+    def field(gap: str) -> ClearanceField:  # a wall across y in [3, 5] with a gap, 1 m cells
+        rows = [".....", ".....", gap, gap, ".....", ".....", "....."]
+        return build_clearance_field(parse_text_grid("\n".join(rows), "gap", 1.0), 2.0)
 
-    def room(x: float, y: float) -> float:  # the gap's walls
-        return min(x - 31.0, 33.0 - x)
-
-    here = Pose(31.4, 60.0, math.pi / 2)
-    detour = Yielding(CooperationConfig())
-    assert detour.detour(here, 5.0, (31.5, 62.5), [parked], room, 0.35) and detour.detours == 1
-    target = detour.target(here, 5.5, 0.3)
-    assert target is not None and target[0] > 32.0  # east of it: the west side is the wall
+    # Going north (+y) through the gap x in [1, 3]; a robot parked in its west half.
+    parked = MovingObstacleEstimate(31, 1.8, 4.0, 0.0, 0.0, "disc", 0.25)
+    here = Pose(1.4, 3.4, math.pi / 2)
+    detour = Detour(CooperationConfig(), 10.0)
+    wide = field("#..##")
+    assert detour.start(here, 5.0, (1.5, 6.5), [parked], wide, 0.35) and detour.detours == 1
+    assert all(x > 2.0 for x, _ in detour.points[-2:])  # east of it: the west side is the wall
+    assert detour.points[-1][1] > parked.y > detour.points[-2][1]  # beside it, back to beyond
     far = MovingObstacleEstimate(32, 40.0, 40.0, 0.0, 0.0, "disc", 0.25)
-    assert not Yielding(CooperationConfig()).detour(here, 5.0, (31.5, 62.5), [far], room, 0.35)
-    assert not Yielding(CooperationConfig()).detour(
-        here, 5.0, (31.5, 62.5), [parked], lambda x, y: 0.1, 0.35
-    )  # no room on either side
+    assert not Detour(CooperationConfig(), 10.0).start(here, 5.0, (1.5, 6.5), [far], wide, 0.35)
+    narrow = field("#.###")  # a one-cell gap: no room on either side of a robot in it
+    parked_in_it = MovingObstacleEstimate(31, 1.5, 4.0, 0.0, 0.0, "disc", 0.25)
+    assert not Detour(CooperationConfig(), 10.0).start(
+        Pose(1.5, 3.2, math.pi / 2), 5.0, (1.5, 6.5), [parked_in_it], narrow, 0.35
+    )
+
+
+def test_a_detour_is_driven_point_by_point_and_then_asks_for_a_plan_from_beyond() -> None:
+    from common.map_formats.text_grid import parse_text_grid
+    from common.robot import Pose
+    from services.local_planner.behaviours.detour import Detour
+    from services.local_planner.distance_field import build_clearance_field
+
+    # The room repro: a robot parked at (6.26, 1.45), this one wedged at its margin
+    # south-east of it, its sub-goal (4.5, 1.5) straight behind it.
+    room = ["." * 14] * 3 + [".....####....."] + ["." * 14] * 3
+    field = build_clearance_field(parse_text_grid("\n".join(room), "room", 1.0), 2.0)
+    parked = MovingObstacleEstimate(1, 6.26, 1.45, 0.0, 0.0, "disc", 0.25)
+    here = Pose(6.79, 1.18, math.radians(-176.0))
+    detour = Detour(CooperationConfig(), 10.0)
+    assert detour.start(here, 0.0, (4.5, 1.5), [parked], field, 0.35)
+    assert all(y < parked.y - 0.5 for _, y in detour.points)  # its own (south) side
+    first = detour.target(here, 1.0, 0.3)
+    assert first is not None and not detour.over()
+    for x, y in list(detour.points):
+        assert detour.target(Pose(x, y, 0.0), 2.0, 0.3) != (x, y)  # reached: the next one
+    assert detour.target(Pose(4.9, 1.0, 0.0), 3.0, 0.3) is None and detour.over()
+    assert not detour.over()  # once
+    assert detour.start(here, 10.0, (4.5, 1.5), [parked], field, 0.35)
+    assert detour.target(here, 30.0, 0.3) is None and detour.over()  # the leg's time ran out
 
 
 def test_a_lockstep_planner_waits_for_the_plans_of_the_robots_still_announcing() -> None:

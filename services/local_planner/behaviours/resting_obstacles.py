@@ -12,6 +12,8 @@ from __future__ import annotations
 import math
 from collections.abc import Iterable, Sequence
 
+import numpy as np
+
 from common.grid import Cell, OccupancyGrid
 from common.obstacles import MovingObstacleEstimate
 
@@ -46,3 +48,15 @@ def replan_blocked(
     """The cells a replan blocks, sorted: the sensed ones, and the resting ones but
     ``keep_free`` (a sensed cell on the goal stays blocked: there is no path)."""
     return sorted(set(sensed) | (set(resting) - set(keep_free)))
+
+
+def start_cell(grid: OccupancyGrid, x_m: float, y_m: float) -> Cell:
+    """The cell a replan starts from: the robot's own, or the nearest free one of ``grid``
+    (the robot may stand in a cell sensed blocked since, and a plan must start free)."""
+    cell = grid.xy_to_cell(x_m, y_m)
+    if grid.is_free(cell):
+        return cell
+    free = np.argwhere(~grid.blocked)
+    centres = np.array([grid.cell_center_xy((r, c)) for r, c in free])
+    nearest = int(np.argmin(np.hypot(centres[:, 0] - x_m, centres[:, 1] - y_m)))
+    return (int(free[nearest][0]), int(free[nearest][1]))

@@ -13,9 +13,8 @@ waits, as without a fleet.  With no such point (the robot has not moved yet) it 
 not yield.
 
 Beside a robot at rest (parked at its goal in a passage, maybe in this robot's own
-cell: no cell path leads round it) a robot without progress makes a *detour*: for
-``yield_s`` it aims at a point beside that robot, across its way, on the side with
-room (:meth:`Yielding.detour`).
+cell: no cell path leads round it) a robot without progress makes a *detour* instead
+(:mod:`.detour`).
 
 :func:`all_at_rest` tells when a recovery (turn and back off, which sees the map and
 resting obstacles only) may go on beside other robots.
@@ -25,7 +24,7 @@ from __future__ import annotations
 
 import math
 from collections import deque
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 
 import numpy as np
 
@@ -46,8 +45,6 @@ class Yielding:
         self.until_s = -math.inf
         self.yields = 0
         """How often this robot gave way."""
-        self.detours = 0
-        """How often it aimed beside an obstacle at rest (:meth:`detour`)."""
 
     def remember(self, pose: Pose) -> None:
         """Keep the pose as a crumb of the track when it is ``crumb_m`` from the last one."""
@@ -71,43 +68,6 @@ class Yielding:
                 self.yields += 1
                 return True
         return False
-
-    def detour(
-        self,
-        pose: Pose,
-        time_s: float,
-        toward_xy: tuple[float, float],
-        resting: Sequence[MovingObstacleEstimate],
-        room_m: Callable[[float, float], float],
-        margin_m: float,
-    ) -> bool:
-        """On no progress beside an obstacle at rest (a robot parked in a passage, maybe in
-        the robot's own cell, where no cell path can lead round it): for ``yield_s`` aim
-        beside it (and a little back), across the way to ``toward_xy``, on the side with
-        room (``room_m(x, y)``: the map's clearance there, more than ``margin_m`` wanted).
-        True if there is one."""
-        config = self.config
-        here = (pose.x, pose.y)
-        near = [o for o in resting if math.dist((o.x, o.y), here) <= config.near_m]
-        if config.yield_s <= 0.0 or not near:
-            return False
-        o = min(near, key=lambda o: math.dist((o.x, o.y), here))
-        way = math.atan2(toward_xy[1] - pose.y, toward_xy[0] - pose.x)
-        reach = o.size_m + margin_m + 0.1
-        back_x, back_y = -0.8 * reach * math.cos(way), -0.8 * reach * math.sin(way)
-        sides = [  # beside it and a little back: the straight line there passes it
-            (
-                o.x + reach * math.cos(way + turn) + back_x,
-                o.y + reach * math.sin(way + turn) + back_y,
-            )
-            for turn in (math.pi / 2, -math.pi / 2)
-        ]
-        room, side = max((room_m(*xy), xy) for xy in sides)
-        if room <= margin_m:
-            return False
-        self.target_xy, self.until_s = side, time_s + config.yield_s
-        self.detours += 1
-        return True
 
     def target(self, pose: Pose, time_s: float, reached_m: float) -> tuple[float, float] | None:
         """Where to aim now while giving way (None: not yielding, or over)."""

@@ -258,7 +258,8 @@ class CooperationConfig(Section, frozen=True):
         Positive,
         doc(
             """A recovery (turn and back off) goes on beside robots that stand; one
-            announcing motion from within this ends it (the DWA decides then)."""
+            announcing motion from within this ends it (the DWA decides then).  A robot
+            without progress drives round an obstacle at rest within this (detour)."""
         ),
     ] = 3.0
     yield_s: Annotated[
@@ -268,7 +269,8 @@ class CooperationConfig(Section, frozen=True):
             """The deadlock rule: a robot without progress that has a robot of higher
             priority within near_m gives way: for this long it drives back to where it was
             yield_distance_m ago (away from that robot), then follows its path again; the
-            higher one does not yield.  0: no yielding."""
+            higher one does not yield.  0: no yielding, and no detour round a robot at
+            rest (behaviours.detour: its legs get progress.window_s each)."""
         ),
     ] = 4.0
     yield_distance_m: Annotated[
