@@ -102,7 +102,7 @@ class FleetOutcomes:
                 session,
                 RobotTopics(topics.namespace, name).outcome,
                 MissionOutcome,
-                lambda msg, name=name: self._add(name, msg),  # type: ignore[misc]
+                lambda msg, name=name: self._add(name, msg),
                 senders=simulators,
             )
             for name in robots

@@ -12,7 +12,13 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
-from common.topics import SERVICE_NAMES, Topics, global_planner_service, local_planner_service
+from common.topics import (
+    NEAR_CHUNK,
+    SERVICE_NAMES,
+    Topics,
+    global_planner_service,
+    local_planner_service,
+)
 
 OBSERVER = "observer"
 """A user that may watch everything in the namespace and change nothing."""
@@ -114,8 +120,12 @@ def service_rights(
         others = [other for other in fleet if robots and other.robot != robot.robot]
         peers = tuple(other.local_plan for other in others)
         peer_planners = [local_planner_service(other.robot) for other in others]
+        # The plans by tile of a realtime fleet (services.local_planner.peer_tiles).
+        own = (robot.cmd_vel, robot.local_plan, robot.nav_status, topics.status(service))
+        near_put = (f"{topics.namespace}/{NEAR_CHUNK}/*/*/{robot.robot}",) if others else ()
+        near = (topics.all_near_plans,) if others else ()
         return Rights(
-            put=(robot.cmd_vel, robot.local_plan, robot.nav_status, topics.status(service)),
+            put=(*own, *near_put),
             subscribe=(
                 topics.map,
                 robot.sensed,
@@ -124,6 +134,7 @@ def service_rights(
                 robot.goal,
                 robot.goal_cancel,
                 *peers,
+                *near,
             ),
             query=(topics.map, topics.plan),
             token=presence(service),
@@ -193,7 +204,8 @@ def service_rights(
 def acl_rules(user: str, rights: Rights, namespace: str) -> list[dict[str, object]]:
     """Zenoh ``access_control.rules`` granting ``rights`` to ``user``: one ``allow`` rule
     per right and direction (rights without keys are left out)."""
-    hear_subscribers = (f"{namespace}/**",) if rights.put else ()
+    # ``**`` matches no verbatim chunk: the plans by tile are heard of on their own.
+    hear_subscribers = (f"{namespace}/**", f"{namespace}/{NEAR_CHUNK}/**") if rights.put else ()
     grants: list[tuple[str, list[str], str, tuple[str, ...]]] = [
         ("put", ["put"], "ingress", rights.put),
         ("hear-subscribers", ["declare_subscriber"], "egress", hear_subscribers),

@@ -110,6 +110,10 @@ PLAN_REPLY_TYPES: tuple[type[msgspec.Struct], type[msgspec.Struct]] = (PlanResul
 """A plan query is answered with a PlanResultMsg (``reply``) or a PlanError (``reply_err``)."""
 
 
+NEAR_CHUNK = "@near"
+"""The verbatim key chunk of the fleet's plans by tile (:meth:`Topics.near_plan`)."""
+
+
 def local_planner_service(robot: str) -> str:
     """The local planner's service name (liveliness, status) for ``robot``: ``local_planner``
     for the default robot, ``local_planner.{robot}`` for another (a fleet has one each)."""
@@ -251,6 +255,28 @@ class Topics:
         """The key of the token naming the session that runs ``service``."""
         return f"{self.alive(service)}/{validate_segment(zid, 'Zenoh id')}"
 
+    def near_plan(self, tile: tuple[int, int]) -> str:
+        """Where this robot's local plan is also announced, by the map tile it is in
+        (realtime fleets, :mod:`services.local_planner.peer_tiles`).  ``@near`` is a
+        verbatim chunk: no ``*``/``**`` matches it, so :attr:`everything` (the recorder,
+        a viewer) does not get these copies of ``local_plan``."""
+        return f"{self.namespace}/{NEAR_CHUNK}/{tile[0]}/{tile[1]}/{self.robot}"
+
+    def near_plans(self, tile: tuple[int, int]) -> str:
+        """Every robot's :meth:`near_plan` in ``tile``."""
+        return f"{self.namespace}/{NEAR_CHUNK}/{tile[0]}/{tile[1]}/*"
+
+    @property
+    def all_near_plans(self) -> str:
+        """Every :meth:`near_plan` of the namespace (the ACL's grant)."""
+        return f"{self.namespace}/{NEAR_CHUNK}/**"
+
+    def robot_of_near_plan(self, key: str) -> str | None:
+        """The robot a :meth:`near_plan` key names, None for any other key."""
+        prefix = f"{self.namespace}/{NEAR_CHUNK}/"
+        parts = key[len(prefix) :].split("/") if key.startswith(prefix) else []
+        return parts[2] if len(parts) == 3 and parts[2] else None
+
     @property
     def everything(self) -> str:
         """Every key in the namespace (what the recorder subscribes to)."""
@@ -308,6 +334,7 @@ def type_for_key(topics: Topics, key: str) -> type[msgspec.Struct] | None:
 __all__ = [
     "DEFAULT_NAMESPACE",
     "DEFAULT_ROBOT",
+    "NEAR_CHUNK",
     "PLAN_REPLY_TYPES",
     "ROBOT_TOPICS",
     "SERVICE_NAMES",

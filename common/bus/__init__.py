@@ -61,6 +61,7 @@ from common.bus.errors import BusError, ServicesNotReadyError
 from common.bus.liveliness import (
     Presence,
     TokenHolders,
+    TokenHoldersByKey,
     declare_alive,
     sender_of,
     wait_for_services,
@@ -113,6 +114,7 @@ __all__ = [
     "Publisher",
     "ServicesNotReadyError",
     "TokenHolders",
+    "TokenHoldersByKey",
     "TypedSubscriber",
     "UnusableMessageError",
     "add_bus_arguments",

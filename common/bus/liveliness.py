@@ -123,6 +123,12 @@ class TokenHolders:
         with self._lock:
             self._listeners.append(listener)
 
+    def remove_listener(self, listener: Callable[[frozenset[str]], None]) -> None:
+        """No longer call ``listener`` (a subscriber that went)."""
+        with self._lock:
+            if listener in self._listeners:
+                self._listeners.remove(listener)
+
     @property
     def zids(self) -> frozenset[str]:
         with self._lock:
@@ -151,6 +157,35 @@ class TokenHolders:
 
     def undeclare(self) -> None:
         self._subscriber.undeclare()
+
+
+class TokenHoldersByKey:
+    """The sender check of a wildcard key whose samples name their service in the key
+    (the fleet's plans by tile, ``{ns}/@near/X/Y/NAME``): a sample counts as sent when
+    the session that published it holds the token of the service its key names.  It
+    stands in for a :class:`TokenHolders` wherever one is asked for the sender."""
+
+    def __init__(
+        self,
+        holders: dict[str, TokenHolders],
+        service_of_key: Callable[[str], str | None],
+        service: str,
+    ) -> None:
+        self.service = service
+        self._holders = holders
+        self._service_of_key = service_of_key
+
+    def sent(self, sample: zenoh.Sample) -> bool:
+        holders = self._holders.get(self._service_of_key(str(sample.key_expr)) or "")
+        return holders is not None and holders.sent(sample)
+
+    def add_listener(self, listener: Callable[[frozenset[str]], None]) -> None:
+        for holders in self._holders.values():
+            holders.add_listener(listener)
+
+    def remove_listener(self, listener: Callable[[frozenset[str]], None]) -> None:
+        for holders in self._holders.values():
+            holders.remove_listener(listener)
 
 
 def wait_for_services(

@@ -7,13 +7,13 @@ import threading
 import time
 from collections import Counter, deque
 from collections.abc import Callable
-from typing import Generic, TypeVar
+from typing import Generic, TypeVar, cast
 
 import msgspec
 import zenoh
 
 from common.bus.counters import FOREIGN, MALFORMED, BusCounters, UnusableMessageError
-from common.bus.liveliness import TokenHolders, sender_of
+from common.bus.liveliness import TokenHolders, TokenHoldersByKey, sender_of
 from common.messages import MessageError, decode
 
 log = logging.getLogger("antnav.bus")
@@ -73,6 +73,9 @@ class TypedSubscriber(Generic[M]):
     most ``N`` samples, so a flood cannot keep the caller in it; the ring is shared by
     every sender, so a stranger's flood can crowd out the trusted sender's samples (they
     are refused when taken, as ever): a secure deployment keeps strangers off the key.
+
+    With ``keyed`` the handler is called as ``handler(key, msg)`` (a wildcard key whose
+    samples name their sender, with a :class:`TokenHoldersByKey` as ``senders``).
     """
 
     def __init__(
@@ -80,12 +83,13 @@ class TypedSubscriber(Generic[M]):
         session: zenoh.Session,
         key: str,
         cls: type[M],
-        handler: Callable[[M], object],
+        handler: Callable[[M], object] | Callable[[str, M], object],
         *,
         counters: BusCounters | None = None,
         logger: logging.Logger = log,
-        senders: TokenHolders | None = None,
+        senders: TokenHolders | TokenHoldersByKey | None = None,
         polled: int | None = None,
+        keyed: bool = False,
     ) -> None:
         self.key = key
         self.cls = cls
@@ -94,6 +98,7 @@ class TypedSubscriber(Generic[M]):
         self.refused = 0
         self.failed = 0
         self._handler = handler
+        self._keyed = keyed
         self._counters = counters
         self._senders = senders
         self._lock = threading.Lock()
@@ -150,7 +155,7 @@ class TypedSubscriber(Generic[M]):
                 if sender is None or not self._park(sender, key, msg):
                     self._refuse_foreign(key, sender)
                 return
-            self._deliver(msg)
+            self._deliver(key, msg)
         except UnusableMessageError as err:
             self._refuse(key, err.reason, f"ignored a message on {key}: {err}")
         except Exception as err:
@@ -160,10 +165,13 @@ class TypedSubscriber(Generic[M]):
                 key, f"handler for {key} raised {type(err).__name__}: {err}", exc_info=True
             )
 
-    def _deliver(self, msg: M) -> None:
+    def _deliver(self, key: str, msg: M) -> None:
         with self._lock:
             self.received += 1
-        self._handler(msg)
+        if self._keyed:
+            cast(Callable[[str, M], object], self._handler)(key, msg)
+        else:
+            cast(Callable[[M], object], self._handler)(msg)
 
     def _refuse_foreign(self, key: str, sender: str | None) -> None:
         assert self._senders is not None
@@ -218,7 +226,7 @@ class TypedSubscriber(Generic[M]):
             self._parked = deque(item for item in self._parked if item[1] not in holders)
         for _, _sender, key, msg in ready:
             try:
-                self._deliver(msg)
+                self._deliver(key, msg)
             except UnusableMessageError as err:
                 self._refuse(key, err.reason, f"ignored a message on {key}: {err}")
             except Exception as err:
@@ -227,6 +235,8 @@ class TypedSubscriber(Generic[M]):
                 self._warnings.warn(key, f"handler for {key} raised {type(err).__name__}: {err}")
 
     def undeclare(self) -> None:
+        if self._senders is not None:
+            self._senders.remove_listener(self._on_holders)
         self._subscriber.undeclare()
         with self._lock:
             expiry, self._expiry = self._expiry, None

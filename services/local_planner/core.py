@@ -286,6 +286,17 @@ class LocalPlannerCore(GoalHandling, PlanRequests, TickReporting):
         grid = self.navigator.static_grid
         return grid.contains(grid.xy_to_cell(msg.x, msg.y))
 
+    @property
+    def announced_reach_m(self) -> float:
+        """How far an announced route reaches from its first pose (the fleet is alike)."""
+        return self.settings.limits.max_speed_mps * self._planner_config.window.prediction_window_s
+
+    @property
+    def peer_reach_m(self) -> float:
+        """How near a peer's announced route must come to be predicted: what two robots
+        close in one prediction window, plus this robot's radius and 1 m."""
+        return 2.0 * self.announced_reach_m + self.settings.limits.radius_m + 1.0
+
     def on_odometry(self, msg: Odometry) -> OdometryDecision:
         """Handle the odometry of tick ``msg.tick``; see the module docstring."""
         self._clear_tick()
@@ -328,12 +339,8 @@ class LocalPlannerCore(GoalHandling, PlanRequests, TickReporting):
         peers = None
         if self.peers.enabled:
             now_s = msg.stamp.sec + msg.stamp.nsec * 1e-9
-            window = self._planner_config.window
-            reach_m = (  # what this robot and another can close in one window and a stop
-                2.0 * self.settings.limits.max_speed_mps * window.prediction_window_s
-                + self.settings.limits.radius_m + 1.0
-            )  # fmt: skip
-            peers = self.peers.predict(now_s, msg.tick, sensed.moving, (msg.x, msg.y, reach_m))
+            near = (msg.x, msg.y, self.peer_reach_m)
+            peers = self.peers.predict(now_s, msg.tick, sensed.moving, near)
         began = self._clock()
         nav = self.navigator.step(pose, time_s, sensed, peers)
         self._compute_ms = 1000.0 * (self._clock() - began)

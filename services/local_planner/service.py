@@ -238,6 +238,8 @@ class LocalPlannerService(PlanAsking):
             "goals_repeated": core.goals_repeated,
             "goals_replaced": self.inbox.goals_replaced,
             "peer_plans_late": self.peer_links.late,
+            "peer_plans_received": core.peers.received,
+            "peer_plan_tiles": self.peer_links.tiles,
         }
         return {**self.counters.as_status_counters(), **self.stats, **extra}
 
@@ -364,7 +366,7 @@ class LocalPlannerService(PlanAsking):
                 self.core.on_sensed(sensed)
             else:
                 log.warning("tick %d: no sensor reading; stepping with an empty one", odom.tick)
-        self.peer_links.wait(odom.tick, self.clock_mode)  # lockstep: the plans of the tick before
+        self.peer_links.wait(odom, self.clock_mode)  # lockstep: the plans of the tick before
         mission_before = self.core.mission
         decision = self.core.on_odometry(odom)
         if self.core.mission != mission_before:
@@ -410,6 +412,7 @@ class LocalPlannerService(PlanAsking):
             self.stats["ticks_answered"] += 1
         if outputs.local_plan is not None:
             self.plan_pub.publish(outputs.local_plan)
+            self.peer_links.announce(outputs.local_plan)
         if outputs.status is not None:
             self.nav_pub.publish(outputs.status)
 
@@ -421,6 +424,7 @@ class LocalPlannerService(PlanAsking):
         self.cmd_pub.publish(outputs.command)
         if outputs.local_plan is not None:
             self.plan_pub.publish(outputs.local_plan)
+            self.peer_links.announce(outputs.local_plan)
         if outputs.status is not None:
             self.nav_pub.publish(outputs.status)
 

@@ -310,14 +310,18 @@ class FleetSimulatorService:
     # --- plumbing ----------------------------------------------------------------------
 
     def publish_ticks(self, ticks: dict[str, TickMessages]) -> None:
-        """The fleet's clock, every running robot's messages; a robot without a mission
-        gets its current tick again every :data:`IDLE_REPEAT_S`."""
+        """The fleet's clock, every running robot's sensed reading and odometry, then their
+        ground truths (telemetry: the last robot's odometry does not wait behind 31 of
+        them); a robot without a mission gets its current tick again every
+        :data:`IDLE_REPEAT_S`."""
         fleet = self.core.fleet
         self.clock_pub.publish(
             ClockTick(stamp=Time.from_seconds(fleet.time_s), tick=fleet.steps, mode=self.mode)
         )
         for name, msgs in ticks.items():
-            self.links[name].publish_tick(msgs, None)
+            self.links[name].publish_control(msgs)
+        for name, msgs in ticks.items():
+            self.links[name].publish_truth(msgs)
         self.publish_idle(force=False, running=ticks)
 
     def publish_idle(self, *, force: bool, running: Iterable[str] = ()) -> None:

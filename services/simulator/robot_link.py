@@ -80,8 +80,7 @@ class RobotLink:
         return counters
 
     def publish_tick(self, msgs: TickMessages, clock: Publisher[ClockTick] | None) -> None:
-        """Sensed, ground truth, clock (when given: a fleet publishes it once, with its
-        first robot), odometry: the protocol's order."""
+        """Sensed, ground truth, clock (when given), odometry: the protocol's order."""
         with self.mailbox.changed:
             self.mailbox.current_tick = msgs.odometry.tick
         self.sensed_pub.publish(msgs.sensed)
@@ -89,6 +88,17 @@ class RobotLink:
         if clock is not None:
             clock.publish(msgs.clock)
         self.odom_pub.publish(msgs.odometry)
+
+    def publish_control(self, msgs: TickMessages) -> None:
+        """A fleet's tick, control first: sensed, then odometry (the ground truth after
+        every robot's, :meth:`publish_truth`)."""
+        with self.mailbox.changed:
+            self.mailbox.current_tick = msgs.odometry.tick
+        self.sensed_pub.publish(msgs.sensed)
+        self.odom_pub.publish(msgs.odometry)
+
+    def publish_truth(self, msgs: TickMessages) -> None:
+        self.truth_pub.publish(msgs.ground_truth)
 
     def answer(self, tick: int) -> Answer:
         with self.mailbox.changed:

@@ -1,0 +1,155 @@
+"""The fleet's announced plans by map tile: in realtime a robot hears only the robots near it.
+
+Every robot of a cooperative fleet announces its local plan on ``{ns}/NAME/local_plan``
+and, in realtime, a copy on the key of the map tile it stands in,
+``{ns}/@near/X/Y/NAME`` (:meth:`common.topics.Topics.near_plan`; the verbatim ``@near``
+chunk keeps the copies away from ``{ns}/**``, so the recorder and viewers get each plan
+once).  A robot subscribes to the 3 × 3 tiles around its own and moves the
+subscriptions when it changes tile (:class:`NearPlanLinks`).
+
+Why: subscribed to every peer, each of N robots received N - 1 plans a tick — in the
+32-robot realtime fleet on 2 cores about 0.9 ms of each planner's ~2 ms a tick (poll,
+decode, sender check, keep), and the hub routed N² plans a tick.  A plan only matters
+to the robots it can meet: :meth:`PeerPlans.predict` drops a peer whose announced route
+stays farther than ``peer_reach_m`` (+ its radius) from the robot.  The tile side is
+that reach plus an announced route's length plus :data:`TILE_MARGIN_M` (peer radii, the
+plan's age), so every peer ``predict`` would keep stands in one of the nine tiles: the
+prediction is the one the full subscription gives (``tests/local_planner/test_peer_tiles.py``
+checks the cover).  Lockstep keeps one subscription per peer: it waits for every plan
+of the tick before, and a peer that left the tiles would be waited for.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+
+import zenoh
+
+from common.bus import BusCounters, Publisher, TokenHoldersByKey, TypedSubscriber
+from common.messages import LocalPlan
+from common.topics import Topics
+
+Tile = tuple[int, int]
+
+TILE_MARGIN_M = 1.5
+"""Added to the tile side beyond reach and route length: the peers' radii (up to 1 m
+beyond this robot's) and how far a robot moves while its plan is on its way."""
+PUBLISHERS_KEPT = 4
+"""Tile keys a robot keeps a publisher for (it moves on; a new one is declared)."""
+
+
+def tile_side_m(peer_reach_m: float, announced_reach_m: float) -> float:
+    """The side of a tile: reach + an announced route's length + the margin."""
+    return peer_reach_m + announced_reach_m + TILE_MARGIN_M
+
+
+def tile_of(x_m: float, y_m: float, side_m: float) -> Tile:
+    """The tile holding (x, y) in the map frame (floor, so negative positions work too)."""
+    return (math.floor(x_m / side_m), math.floor(y_m / side_m))
+
+
+def tiles_around(tile: Tile) -> list[Tile]:
+    """``tile`` and its eight neighbours: every point within one side of any point in
+    ``tile`` (Chebyshev distance) lies in one of them."""
+    return [(tile[0] + dx, tile[1] + dy) for dx in (-1, 0, 1) for dy in (-1, 0, 1)]
+
+
+class NearPlanLinks:
+    """The subscriptions to the nine tiles around the robot, and its own tile announcements."""
+
+    def __init__(
+        self,
+        session: zenoh.Session,
+        topics: Topics,
+        senders: TokenHoldersByKey,
+        on_plan: Callable[[str, LocalPlan], None],
+        counters: BusCounters,
+        side_m: float,
+        ring: int,
+    ) -> None:
+        self.side_m = side_m
+        self.tile: Tile | None = None
+        self._session = session
+        self._topics = topics
+        self._senders = senders
+        self._on_plan = on_plan
+        self._counters = counters
+        self._ring = ring
+        self._subscribers: dict[Tile, TypedSubscriber[LocalPlan]] = {}
+        self._publishers: dict[Tile, Publisher[LocalPlan]] = {}
+
+    def follow(self, x_m: float, y_m: float) -> None:
+        """Subscribe to the tiles around (x, y), leaving those no longer around."""
+        tile = tile_of(x_m, y_m, self.side_m)
+        if tile == self.tile:
+            return
+        wanted = tiles_around(tile)
+        for old in [t for t in self._subscribers if t not in wanted]:
+            self._subscribers.pop(old).undeclare()
+        for new in wanted:
+            if new not in self._subscribers:
+                self._subscribers[new] = TypedSubscriber(
+                    self._session,
+                    self._topics.near_plans(new),
+                    LocalPlan,
+                    self._deliver,
+                    counters=self._counters,
+                    senders=self._senders,
+                    polled=self._ring,
+                    keyed=True,
+                )
+        self.tile = tile
+
+    @property
+    def subscribed(self) -> int:
+        """How many tiles are subscribed to now."""
+        return len(self._subscribers)
+
+    def _deliver(self, key: str, msg: LocalPlan) -> None:
+        robot = self._topics.robot_of_near_plan(key)
+        if robot is not None:  # the sender check passed: the key names a fleet robot
+            self._on_plan(robot, msg)
+
+    def poll(self) -> int:
+        """Hand every plan that came since the last poll on; how many came."""
+        return sum(subscriber.poll() for subscriber in self._subscribers.values())
+
+    def announce(self, plan: LocalPlan) -> None:
+        """Put this robot's ``plan`` on the key of the tile its first pose is in."""
+        if not plan.poses:
+            return
+        x, y, _ = plan.poses[0]
+        tile = tile_of(x, y, self.side_m)
+        publisher = self._publishers.pop(tile, None)
+        if publisher is None:
+            publisher = Publisher(self._session, self._topics.near_plan(tile), LocalPlan)
+            if len(self._publishers) >= PUBLISHERS_KEPT:
+                self._publishers.pop(next(iter(self._publishers))).undeclare()
+        self._publishers[tile] = publisher  # the newest last: the oldest goes first
+        publisher.publish(plan)
+
+    def close(self) -> None:
+        """Undeclare every subscription (the robot may subscribe again with :meth:`follow`)."""
+        for subscriber in self._subscribers.values():
+            subscriber.undeclare()
+        self._subscribers.clear()
+        self.tile = None
+
+    def undeclare(self) -> None:
+        """:meth:`close`, and the tile publishers too."""
+        self.close()
+        for publisher in self._publishers.values():
+            publisher.undeclare()
+        self._publishers.clear()
+
+
+__all__ = [
+    "PUBLISHERS_KEPT",
+    "TILE_MARGIN_M",
+    "NearPlanLinks",
+    "Tile",
+    "tile_of",
+    "tile_side_m",
+    "tiles_around",
+]

@@ -1,0 +1,157 @@
+"""The fleet's plans by map tile (services/local_planner/peer_tiles.py): the nine tiles
+around a robot hold every peer its prediction keeps, and over a real Zenoh hub a robot
+hears the plans of those tiles only, from the robot each key names only."""
+
+from __future__ import annotations
+
+import threading
+import time
+
+import numpy as np
+import pytest
+
+from common.bus import (
+    BusCounters,
+    Publisher,
+    TokenHolders,
+    TokenHoldersByKey,
+    declare_alive,
+    open_local_hub,
+    unique_namespace,
+)
+from common.bus.session import open_unwatched_session
+from common.messages import LocalPlan, Time
+from common.topics import Topics, local_planner_service
+from services.local_planner.behaviours.cooperation import PeerPlans
+from services.local_planner.config.navigator_sections import CooperationConfig
+from services.local_planner.peer_tiles import (
+    NearPlanLinks,
+    tile_of,
+    tile_side_m,
+    tiles_around,
+)
+
+REACH_M, ROUTE_M = 4.2, 1.5  # a fleet at 0.5 m/s with a 3 s window, radius 0.2 m
+WAIT_S = 30.0
+
+
+def _plan(x: float, y: float, heading: float, tick: int = 1, radius_m: float = 0.2) -> LocalPlan:
+    """A straight announced route of ROUTE_M from (x, y) along ``heading``."""
+    steps = np.linspace(0.0, ROUTE_M, 31)
+    poses = [(x + d * np.cos(heading), y + d * np.sin(heading), heading) for d in steps]
+    return LocalPlan(
+        stamp=Time(sec=tick, nsec=0), tick=tick, poses=[tuple(map(float, p)) for p in poses],
+        admissible=1, samples=1, step_s=0.1, radius_m=radius_m,
+    )  # fmt: skip
+
+
+def test_every_peer_the_prediction_keeps_stands_in_one_of_the_nine_tiles() -> None:
+    side = tile_side_m(REACH_M, ROUTE_M)
+    rng = np.random.default_rng(7)
+    kept = 0
+    for _ in range(4000):
+        me = rng.uniform(-30.0, 30.0, 2)
+        other = me + rng.uniform(-2 * side, 2 * side, 2)
+        radius = float(rng.uniform(0.1, 1.0))
+        plan = _plan(float(other[0]), float(other[1]), float(rng.uniform(-np.pi, np.pi)),
+                     radius_m=radius)  # fmt: skip
+        peers = PeerPlans(CooperationConfig(), "me", ["me", "other"], 0.5, 0.1)
+        peers.on_plan("other", plan)
+        predicted = peers.predict(1.0, 2, [], (float(me[0]), float(me[1]), REACH_M)).peers
+        if predicted:
+            kept += 1
+            mine = tile_of(float(me[0]), float(me[1]), side)
+            assert tile_of(*plan.poses[0][:2], side) in tiles_around(mine), (me, other)
+    assert kept > 200  # the check met many kept peers, near every edge of the cover
+
+
+def test_tiles_are_floor_cells_and_their_neighbours() -> None:
+    assert tile_of(-0.1, 7.3, 7.2) == (-1, 1)
+    assert tile_of(0.0, 0.0, 7.2) == (0, 0)
+    around = tiles_around((2, -1))
+    assert len(set(around)) == 9 and (2, -1) in around and (3, 0) in around
+
+
+class _Heard:
+    def __init__(self) -> None:
+        self.plans: list[tuple[str, LocalPlan]] = []
+        self.changed = threading.Condition()
+
+    def __call__(self, robot: str, msg: LocalPlan) -> None:
+        with self.changed:
+            self.plans.append((robot, msg))
+            self.changed.notify_all()
+
+
+def _poll_until(links: NearPlanLinks, heard: _Heard, predicate: object) -> bool:
+    deadline = time.monotonic() + WAIT_S
+    while time.monotonic() < deadline:
+        links.poll()
+        with heard.changed:
+            if predicate(heard.plans):  # type: ignore[operator]
+                return True
+        time.sleep(0.02)
+    return False
+
+
+def _foreign(counters: BusCounters) -> int:
+    return sum(v for k, v in counters.as_status_counters().items() if "foreign" in k)
+
+
+def test_a_robot_hears_the_plans_of_its_tiles_only_and_only_from_their_robots() -> None:
+    side = tile_side_m(REACH_M, ROUTE_M)
+    with open_local_hub(namespace=unique_namespace("peer-tiles")) as hub:
+        ns = hub.bus.namespace
+        me = open_unwatched_session(hub.bus.client_options())
+        peers = {name: open_unwatched_session(hub.bus.client_options()) for name in ("a", "b")}
+        tokens = [declare_alive(s, Topics(ns), local_planner_service(n)) for n, s in peers.items()]
+        holders = {n: TokenHolders(me, Topics(ns), local_planner_service(n)) for n in peers}
+        senders = TokenHoldersByKey(holders, Topics(ns, "me").robot_of_near_plan, "planner")
+        heard, counters = _Heard(), BusCounters()
+        links = NearPlanLinks(me, Topics(ns, "me"), senders, heard, counters, side, ring=8)
+        try:
+            for n in peers:
+                assert holders[n].wait(WAIT_S)
+            links.follow(1.0, 1.0)
+            near_a = NearPlanLinks(peers["a"], Topics(ns, "a"), senders, heard, counters, side, 8)
+            far_b = NearPlanLinks(peers["b"], Topics(ns, "b"), senders, heard, counters, side, 8)
+            stranger = Publisher(me, Topics(ns, "a").near_plan((0, 0)), LocalPlan)
+            time.sleep(0.5)  # the subscriptions reach the hub
+            for tick in range(1, 6):
+                near_a.announce(_plan(side + 1.0, 1.0, 0.0, tick))  # the next tile: heard
+                far_b.announce(_plan(3 * side, 1.0, 0.0, tick))  # two tiles on: not
+                stranger.publish(_plan(1.0, 1.0, 0.0, tick))  # a's key, not a's session
+            assert _poll_until(links, heard, lambda p: len(p) >= 5)
+            deadline = time.monotonic() + WAIT_S  # the stranger's wait for a token ends
+            while not _foreign(counters) and time.monotonic() < deadline:
+                links.poll()
+                time.sleep(0.05)
+            assert _foreign(counters) == 5, counters.as_status_counters()
+            assert {robot for robot, _ in heard.plans} == {"a"}
+            assert sorted(m.tick for _, m in heard.plans) == [1, 2, 3, 4, 5]
+
+            links.follow(3 * side + 1.0, 1.0)  # moved on: now b's tile is around, a's is not
+            time.sleep(0.5)
+            for tick in range(6, 9):
+                far_b.announce(_plan(3 * side, 1.0, 0.0, tick))
+            assert _poll_until(links, heard, lambda p: any(r == "b" for r, _ in p))
+            near_a.undeclare()
+            far_b.undeclare()
+            stranger.undeclare()
+        finally:
+            links.undeclare()
+            for t in tokens:
+                t.undeclare()
+            for h in holders.values():
+                h.undeclare()
+            for s in (*peers.values(), me):
+                s.close()
+
+
+@pytest.mark.parametrize("key", ["ns/@near/1/2/r1", "ns/@near/-1/0/r1"])
+def test_a_near_plan_key_names_its_robot(key: str) -> None:
+    topics = Topics("ns", "r1")
+    assert topics.robot_of_near_plan(key) == "r1"
+    assert topics.near_plan((1, 2)) == "ns/@near/1/2/r1"
+    assert topics.robot_of_near_plan("ns/r1/local_plan") is None
+    assert topics.robot_of_near_plan("ns/@near/1/r1") is None
