@@ -90,8 +90,8 @@ SMALL_ROOM = """\
 ...............
 """
 """Both robots of its fleet 0 arrive in 18.5 s.  (On a 14-cell-wide room fleet 0's r00
-stalls behind r01 parked at its goal, an open case of issue 11, and each realtime run
-lasted a minute.)"""
+stalled behind r01 parked at its goal until the detour round robots at rest; the run
+lasted a minute: tests/local_planner/test_parked_robot.py keeps that case.)"""
 
 
 def test_realtime_fleets_are_deployed_and_add_their_pacing_and_cpu(tmp_path: Path) -> None:
