@@ -108,7 +108,7 @@ class NearPlanLinks:
 
     def _deliver(self, key: str, msg: LocalPlan) -> None:
         robot = self._topics.robot_of_near_plan(key)
-        if robot is not None:  # the sender check passed: the key names a fleet robot
+        if robot is not None and robot != self._topics.robot:  # its own: not a peer's
             self._on_plan(robot, msg)
 
     def poll(self) -> int:

@@ -105,13 +105,16 @@ def test_a_robot_hears_the_plans_of_its_tiles_only_and_only_from_their_robots() 
         me = open_unwatched_session(hub.bus.client_options())
         peers = {name: open_unwatched_session(hub.bus.client_options()) for name in ("a", "b")}
         tokens = [declare_alive(s, Topics(ns), local_planner_service(n)) for n, s in peers.items()]
-        holders = {n: TokenHolders(me, Topics(ns), local_planner_service(n)) for n in peers}
+        tokens.append(declare_alive(me, Topics(ns), local_planner_service("me")))
+        holders = {
+            n: TokenHolders(me, Topics(ns), local_planner_service(n)) for n in (*peers, "me")
+        }
         senders = TokenHoldersByKey(holders, Topics(ns, "me").robot_of_near_plan, "planner")
         heard, counters = _Heard(), BusCounters()
-        links = NearPlanLinks(me, Topics(ns, "me"), senders, heard, counters, side, ring=8)
+        links = NearPlanLinks(me, Topics(ns, "me"), senders, heard, counters, side, ring=16)
         try:
-            for n in peers:
-                assert holders[n].wait(WAIT_S)
+            for holder in holders.values():
+                assert holder.wait(WAIT_S)
             links.follow(1.0, 1.0)
             near_a = NearPlanLinks(peers["a"], Topics(ns, "a"), senders, heard, counters, side, 8)
             far_b = NearPlanLinks(peers["b"], Topics(ns, "b"), senders, heard, counters, side, 8)
@@ -121,6 +124,7 @@ def test_a_robot_hears_the_plans_of_its_tiles_only_and_only_from_their_robots() 
                 near_a.announce(_plan(side + 1.0, 1.0, 0.0, tick))  # the next tile: heard
                 far_b.announce(_plan(3 * side, 1.0, 0.0, tick))  # two tiles on: not
                 stranger.publish(_plan(1.0, 1.0, 0.0, tick))  # a's key, not a's session
+                links.announce(_plan(1.0, 1.0, 0.0, tick))  # its own: neither heard nor foreign
             assert _poll_until(links, heard, lambda p: len(p) >= 5)
             deadline = time.monotonic() + WAIT_S  # the stranger's wait for a token ends
             while not _foreign(counters) and time.monotonic() < deadline:

@@ -75,13 +75,15 @@ def test_in_realtime_every_robot_is_stepped_on_the_wall_clock_and_reaches(
     )
     _reached(outcomes, NAMES)
     # In realtime a robot hears the fleet's plans from the nine map tiles around it.
-    west_planner.wait_for(
+    seen = west_planner.wait_for(
         lambda m: any(
             s.counters.get("peer_plan_tiles") == 9 and s.counters.get("peer_plans_received", 0)
             for s in m
         ),
         WAIT_S,
     )
+    refused = [k for k in seen[-1].counters if k.startswith("foreign:")]
+    assert not refused, refused  # its own plan on its tile is no stranger's
     paced = statuses.wait_for(lambda m: "cmd_interval_p99_ms:west" in m[-1].counters, WAIT_S)
     assert all(f"cmd_interval_p50_ms:{name}" in paced[-1].counters for name in NAMES)
     stamps = [o.stamp.sec + o.stamp.nsec * 1e-9 for o in west_odom.messages]
