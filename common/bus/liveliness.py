@@ -145,10 +145,16 @@ class TokenHolders:
             went = self._departed.get(zid)
         return went is not None and time.monotonic() - went <= self._grace_s
 
-    def replied(self, reply: zenoh.Reply) -> bool:
-        """Whether ``reply`` (to a query) came from a holder of the token."""
+    def replied(self, reply: zenoh.Reply, grace_s: float = 0.0) -> bool:
+        """Whether ``reply`` (to a query) came from a holder of the token; with
+        ``grace_s``, a replier whose token is not known yet is waited for that long (a
+        token and a reply travel apart: on a loaded machine the reply can come first)."""
         replier = reply.replier_id
-        return replier is not None and str(replier.zid) in self.zids
+        if replier is None:
+            return False
+        zid = str(replier.zid)
+        with self._lock:
+            return self._lock.wait_for(lambda: zid in self._zids, timeout=grace_s)
 
     def wait(self, timeout_s: float) -> bool:
         """Until some session holds the token (True), or ``timeout_s`` passed (False)."""

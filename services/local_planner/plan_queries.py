@@ -22,6 +22,10 @@ from services.local_planner.plan_requests import PERMANENT_PLAN_ERRORS, PlanRepl
 
 log = logging.getLogger("antnav.local_planner")
 
+REPLIER_GRACE_S = 1.0
+"""How long an answer from a session whose global-planner token is not known yet waits
+for it (a CPU-saturated 32-robot fleet lost its first plan, 10 s, to that race)."""
+
 
 def query_plan(
     session: zenoh.Session,
@@ -48,7 +52,7 @@ def query_plan(
         express=QUERY_QOS.express,
     )
     for reply in replies:
-        if planners is not None and not planners.replied(reply):
+        if planners is not None and not planners.replied(reply, REPLIER_GRACE_S):
             log.warning("ignored an answer to plan %s from a session that is not the "
                         "global planner", request.request_id)  # fmt: skip
             continue
@@ -77,7 +81,9 @@ def fetch_map(
     With ``servers``, only a reply from a holder of the map server's token counts.
     """
     for reply in session.get(topics.map, timeout=timeout_s):
-        if reply.ok is None or (servers is not None and not servers.replied(reply)):
+        if reply.ok is None:
+            continue
+        if servers is not None and not servers.replied(reply, REPLIER_GRACE_S):
             continue
         try:
             return decode(reply.ok.payload.to_bytes(), MapMsg)
