@@ -60,7 +60,9 @@ counters plus ``tick``, ``missed_ticks``, ``missions``, ``resent_ticks``,
 (lockstep: stepped while the local planner was gone), ``late_restarts``
 (realtime: schedules started again after a stall) and ``cmd_interval_p50_ms`` /
 ``cmd_interval_p99_ms`` (wall time between two velocity commands of a mission as they
-arrived, :mod:`services.simulator.pacing`; a fleet's per robot, ``...:NAME``).
+arrived, :mod:`services.simulator.pacing`; a fleet's per robot, ``...:NAME``, and its
+``missed_ticks:NAME``: in realtime the ticks a robot drove on its previous command
+because the new one came after the step).
 
 A restarted simulator starts the scenario again from its start (nothing of the
 world survives a crash); the local planner, which forgot the old mission when

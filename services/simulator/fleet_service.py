@@ -97,7 +97,11 @@ class FleetSimulatorService:
     def status_counters(self) -> dict[str, int]:
         pacing = {key: value for name, link in self.links.items()
                   for key, value in link.pacing_counters(f":{name}").items()}  # fmt: skip
-        return {**self.counters.as_status_counters(), **self.stats, **pacing,
+        # Per robot, this mission's ticks stepped without a new command (in realtime: its
+        # command came after the step, so the base drove the tick on the one before).
+        missed = {f"missed_ticks:{name}": robot.missed_ticks
+                  for name, robot in self.core.robots.items()}  # fmt: skip
+        return {**self.counters.as_status_counters(), **self.stats, **pacing, **missed,
                 "tick": self.core.fleet.steps, "robots": len(self.links)}  # fmt: skip
 
     # --- what the simulator serves -----------------------------------------------------
