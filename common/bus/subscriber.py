@@ -75,7 +75,8 @@ class TypedSubscriber(Generic[M]):
     are refused when taken, as ever): a secure deployment keeps strangers off the key.
 
     With ``keyed`` the handler is called as ``handler(key, msg)`` (a wildcard key whose
-    samples name their sender, with a :class:`TokenHoldersByKey` as ``senders``).
+    samples name their sender, with a :class:`TokenHoldersByKey` as ``senders``); with
+    ``remote_only`` it never gets what its own session puts.
     """
 
     def __init__(
@@ -90,6 +91,7 @@ class TypedSubscriber(Generic[M]):
         senders: TokenHolders | TokenHoldersByKey | None = None,
         polled: int | None = None,
         keyed: bool = False,
+        remote_only: bool = False,
     ) -> None:
         self.key = key
         self.cls = cls
@@ -110,10 +112,15 @@ class TypedSubscriber(Generic[M]):
             senders.add_listener(self._on_holders)
         self._ring: zenoh.Handler[zenoh.Sample] | None = None
         self._ring_size = polled or 0
+        origin = zenoh.Locality.REMOTE if remote_only else None
         if polled is None:
-            self._subscriber = session.declare_subscriber(key, self._on_sample)
+            self._subscriber = session.declare_subscriber(
+                key, self._on_sample, allowed_origin=origin
+            )
         else:
-            ring = session.declare_subscriber(key, zenoh.handlers.RingChannel(polled))
+            ring = session.declare_subscriber(
+                key, zenoh.handlers.RingChannel(polled), allowed_origin=origin
+            )
             self._ring = ring.handler
             self._subscriber = ring  # type: ignore[assignment]  # only undeclared
 

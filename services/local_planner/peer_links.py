@@ -62,12 +62,8 @@ class PeerLinks:
         peers = [peer for peer in core.settings.fleet if peer != core.settings.robot]
         for peer in peers:
             self._holders[peer] = TokenHolders(session, topics, local_planner_service(peer))
-        # A robot's tiles carry its own plan too: from its own session, not a stranger's.
-        self._own = TokenHolders(session, topics, local_planner_service(core.settings.robot))
         self._by_key = TokenHoldersByKey(
-            {**self._holders, core.settings.robot: self._own},
-            topics.robot_of_near_plan,
-            "local planner the key names",
+            self._holders, topics.robot_of_near_plan, "local planner the key names"
         )
         self._side_m = tile_side_m(core.peer_reach_m, core.announced_reach_m)
         self._subscribe_each()
@@ -143,8 +139,6 @@ class PeerLinks:
             subscriber.undeclare()
         for holders in self._holders.values():
             holders.undeclare()
-        if self._holders:
-            self._own.undeclare()
 
 
 __all__ = ["PEER_PLAN_POLL_S", "PEER_PLAN_RING", "PEER_PLAN_WAIT_S", "PeerLinks"]

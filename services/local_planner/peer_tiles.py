@@ -98,6 +98,7 @@ class NearPlanLinks:
                     senders=self._senders,
                     polled=self._ring,
                     keyed=True,
+                    remote_only=True,  # its own plan goes on its tile too: not a peer's
                 )
         self.tile = tile
 
@@ -108,7 +109,7 @@ class NearPlanLinks:
 
     def _deliver(self, key: str, msg: LocalPlan) -> None:
         robot = self._topics.robot_of_near_plan(key)
-        if robot is not None and robot != self._topics.robot:  # its own: not a peer's
+        if robot is not None:  # the sender check passed: the key names a fleet robot
             self._on_plan(robot, msg)
 
     def poll(self) -> int:

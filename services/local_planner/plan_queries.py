@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import logging
+import time
+from collections.abc import Callable, Iterable, Iterator
 
 import zenoh
 
@@ -23,8 +25,35 @@ from services.local_planner.plan_requests import PERMANENT_PLAN_ERRORS, PlanRepl
 log = logging.getLogger("antnav.local_planner")
 
 REPLIER_GRACE_S = 1.0
-"""How long an answer from a session whose global-planner token is not known yet waits
-for it (a CPU-saturated 32-robot fleet lost its first plan, 10 s, to that race)."""
+"""How long after it came an answer from a session whose token is not known yet may
+still count, once it is (a CPU-saturated 32-robot fleet lost a robot's first plan, 10 s,
+to a reply that overtook the global planner's token)."""
+
+
+def trusted_replies(
+    replies: Iterable[zenoh.Reply],
+    holders: TokenHolders | None,
+    refused: Callable[[], None] = lambda: None,
+) -> Iterator[zenoh.Reply]:
+    """The replies from holders of the token (all with ``holders`` None), as they come.
+
+    A reply whose replier's token is not known yet is set aside, not waited for (a
+    stranger's answer must not hold back the real one), and given once the replies
+    ended if its token came within :data:`REPLIER_GRACE_S` of its arrival; else
+    ``refused()``.
+    """
+    waiting: list[tuple[float, zenoh.Reply]] = []
+    for reply in replies:
+        if holders is None or holders.replied(reply):
+            yield reply
+        else:
+            waiting.append((time.monotonic() + REPLIER_GRACE_S, reply))
+    for deadline, reply in waiting:
+        assert holders is not None
+        if holders.replied(reply, max(0.0, deadline - time.monotonic())):
+            yield reply
+        else:
+            refused()
 
 
 def query_plan(
@@ -51,11 +80,12 @@ def query_plan(
         priority=QUERY_QOS.priority,
         express=QUERY_QOS.express,
     )
-    for reply in replies:
-        if planners is not None and not planners.replied(reply, REPLIER_GRACE_S):
-            log.warning("ignored an answer to plan %s from a session that is not the "
-                        "global planner", request.request_id)  # fmt: skip
-            continue
+
+    def refused() -> None:
+        log.warning("ignored an answer to plan %s from a session that is not the "
+                    "global planner", request.request_id)  # fmt: skip
+
+    for reply in trusted_replies(replies, planners, refused):
         try:
             if reply.ok is not None:
                 result = decode(reply.ok.payload.to_bytes(), PlanResultMsg)
@@ -80,10 +110,8 @@ def fetch_map(
 
     With ``servers``, only a reply from a holder of the map server's token counts.
     """
-    for reply in session.get(topics.map, timeout=timeout_s):
+    for reply in trusted_replies(session.get(topics.map, timeout=timeout_s), servers):
         if reply.ok is None:
-            continue
-        if servers is not None and not servers.replied(reply, REPLIER_GRACE_S):
             continue
         try:
             return decode(reply.ok.payload.to_bytes(), MapMsg)
@@ -97,4 +125,4 @@ def is_permanent(reply: PlanReply) -> bool:
     return isinstance(reply, PlanError) and reply.code in PERMANENT_PLAN_ERRORS
 
 
-__all__ = ["fetch_map", "is_permanent", "query_plan"]
+__all__ = ["REPLIER_GRACE_S", "fetch_map", "is_permanent", "query_plan", "trusted_replies"]

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import threading
 import time
+from collections.abc import Callable
 
 import numpy as np
 import pytest
@@ -94,6 +95,16 @@ def _poll_until(links: NearPlanLinks, heard: _Heard, predicate: object) -> bool:
     return False
 
 
+def _until(links: NearPlanLinks, done: Callable[[], bool], act: Callable[[], object]) -> None:
+    """``act()`` every 0.1 s, polling ``links``, until ``done()``."""
+    deadline = time.monotonic() + WAIT_S
+    while not done():
+        assert time.monotonic() < deadline, "timed out"
+        act()
+        links.poll()
+        time.sleep(0.1)
+
+
 def _foreign(counters: BusCounters) -> int:
     return sum(v for k, v in counters.as_status_counters().items() if "foreign" in k)
 
@@ -103,6 +114,7 @@ def test_a_robot_hears_the_plans_of_its_tiles_only_and_only_from_their_robots() 
     with open_local_hub(namespace=unique_namespace("peer-tiles")) as hub:
         ns = hub.bus.namespace
         me = open_unwatched_session(hub.bus.client_options())
+        outsider = open_unwatched_session(hub.bus.client_options())  # holds no token
         peers = {name: open_unwatched_session(hub.bus.client_options()) for name in ("a", "b")}
         tokens = [declare_alive(s, Topics(ns), local_planner_service(n)) for n, s in peers.items()]
         tokens.append(declare_alive(me, Topics(ns), local_planner_service("me")))
@@ -118,27 +130,28 @@ def test_a_robot_hears_the_plans_of_its_tiles_only_and_only_from_their_robots() 
             links.follow(1.0, 1.0)
             near_a = NearPlanLinks(peers["a"], Topics(ns, "a"), senders, heard, counters, side, 8)
             far_b = NearPlanLinks(peers["b"], Topics(ns, "b"), senders, heard, counters, side, 8)
-            stranger = Publisher(me, Topics(ns, "a").near_plan((0, 0)), LocalPlan)
-            time.sleep(0.5)  # the subscriptions reach the hub
+            stranger = Publisher(outsider, Topics(ns, "a").near_plan((0, 0)), LocalPlan)
+            # Until the hub routes each sender's puts to the tiles: a plan of tick 0 heard,
+            # a stranger's refused (after its wait for a token).
+            _until(links, lambda: any(m.tick == 0 for _, m in heard.plans),
+                   lambda: near_a.announce(_plan(side + 1.0, 1.0, 0.0, 0)))  # fmt: skip
+            _until(links, lambda: _foreign(counters) >= 1,
+                   lambda: stranger.publish(_plan(1.0, 1.0, 0.0, 0)))  # fmt: skip
             for tick in range(1, 6):
                 near_a.announce(_plan(side + 1.0, 1.0, 0.0, tick))  # the next tile: heard
                 far_b.announce(_plan(3 * side, 1.0, 0.0, tick))  # two tiles on: not
                 stranger.publish(_plan(1.0, 1.0, 0.0, tick))  # a's key, not a's session
                 links.announce(_plan(1.0, 1.0, 0.0, tick))  # its own: neither heard nor foreign
-            assert _poll_until(links, heard, lambda p: len(p) >= 5)
-            deadline = time.monotonic() + WAIT_S  # the stranger's wait for a token ends
-            while not _foreign(counters) and time.monotonic() < deadline:
-                links.poll()
-                time.sleep(0.05)
-            assert _foreign(counters) == 5, counters.as_status_counters()
-            assert {robot for robot, _ in heard.plans} == {"a"}
-            assert sorted(m.tick for _, m in heard.plans) == [1, 2, 3, 4, 5]
+            assert _poll_until(links, heard, lambda p: sum(m.tick > 0 for _, m in p) >= 5)
+            links.poll()
+            foreign = [k for k in counters.as_status_counters() if k.startswith("foreign:")]
+            assert foreign == [f"foreign:{Topics(ns, 'a').near_plan((0, 0))}"], foreign
+            assert {robot for robot, _ in heard.plans} == {"a"}  # neither b, nor its own
+            assert sorted(m.tick for _, m in heard.plans if m.tick > 0) == [1, 2, 3, 4, 5]
 
             links.follow(3 * side + 1.0, 1.0)  # moved on: now b's tile is around, a's is not
-            time.sleep(0.5)
-            for tick in range(6, 9):
-                far_b.announce(_plan(3 * side, 1.0, 0.0, tick))
-            assert _poll_until(links, heard, lambda p: any(r == "b" for r, _ in p))
+            _until(links, lambda: any(r == "b" for r, _ in heard.plans),
+                   lambda: far_b.announce(_plan(3 * side, 1.0, 0.0, 6)))  # fmt: skip
             near_a.undeclare()
             far_b.undeclare()
             stranger.undeclare()
@@ -148,7 +161,7 @@ def test_a_robot_hears_the_plans_of_its_tiles_only_and_only_from_their_robots() 
                 t.undeclare()
             for h in holders.values():
                 h.undeclare()
-            for s in (*peers.values(), me):
+            for s in (*peers.values(), outsider, me):
                 s.close()
 
 
