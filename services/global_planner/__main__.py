@@ -40,7 +40,6 @@ from __future__ import annotations
 import argparse
 import contextlib
 import logging
-import sys
 import time
 from collections.abc import Sequence
 
@@ -55,6 +54,7 @@ from common.bus import (
     open_session,
     options_from_args,
 )
+from common.process_exit import exit_process
 from common.service_main import service_main
 from common.service_status import StatusReporter
 from common.topics import global_planner_service
@@ -163,4 +163,4 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    exit_process(main())

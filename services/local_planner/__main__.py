@@ -24,12 +24,12 @@ arguments or an unusable robot file or scenario (one line on stderr).
 from __future__ import annotations
 
 import argparse
-import sys
 from collections.abc import Sequence
 from typing import TYPE_CHECKING
 
 from common.arguments import non_negative_int, positive_float
 from common.bus import BusOptions, add_bus_arguments, options_from_args
+from common.process_exit import exit_process
 from common.service_main import service_main
 
 if TYPE_CHECKING:
@@ -202,4 +202,4 @@ def _settings(args: argparse.Namespace, robot_name: str) -> LocalPlannerSettings
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    exit_process(main())

@@ -16,7 +16,6 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import logging
-import os
 import sys
 import threading
 import time
@@ -30,6 +29,7 @@ from common.bus import (
     install_signal_handlers,
     open_session,
 )
+from common.process_exit import exit_process
 from common.service_status import StatusReporter
 from common.topics import local_planner_service
 from services.local_planner.core import LocalPlannerSettings
@@ -52,14 +52,9 @@ def run(
     if len(settings) == 1:
         own = dataclasses.replace(options, robot=settings[0].robot)
         return serve_robot(args, own, settings[0], shutdown, lambda: _warm_up(settings))
-    code = _serve_robots(args, options, settings, shutdown)
-    # Every robot's thread has ended and closed its session.  Leave without the
-    # interpreter's finalisation: with several Zenoh sessions in one process it could
-    # abort ("FATAL: exception not rethrown", exit -6) while a runtime thread unwinds.
-    logging.shutdown()
-    sys.stdout.flush()
-    sys.stderr.flush()
-    os._exit(code)
+    # Every robot's thread ends by closing its session; the process leaves without the
+    # interpreter's finalisation (common.process_exit) even when called in process.
+    exit_process(_serve_robots(args, options, settings, shutdown))
 
 
 def _warm_up(settings: Sequence[LocalPlannerSettings]) -> None:

@@ -25,7 +25,6 @@ from __future__ import annotations
 import argparse
 import logging
 import math
-import sys
 import threading
 from collections.abc import Sequence
 from pathlib import Path
@@ -44,6 +43,7 @@ from common.bus import (
     options_from_args,
 )
 from common.messages import MapMsg, MapUpdate, Time
+from common.process_exit import exit_process
 from common.service_main import service_main
 from common.service_status import StatusReporter
 from services.map_server.core import (
@@ -268,4 +268,4 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    exit_process(main())

@@ -68,6 +68,7 @@ from common.bus import (
     options_from_args,
 )
 from common.messages import ServiceStatus, Time
+from common.process_exit import exit_process
 from common.recording import (
     RECORDER_METADATA,
     McapRecorder,
@@ -312,4 +313,4 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    exit_process(main())

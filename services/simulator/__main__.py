@@ -76,7 +76,6 @@ from __future__ import annotations
 
 import argparse
 import logging
-import sys
 import time
 from collections.abc import Sequence
 from typing import TYPE_CHECKING
@@ -95,6 +94,7 @@ from common.bus import (
 from common.messages import (
     MissionOutcome,
 )
+from common.process_exit import exit_process
 from common.service_main import service_main
 from common.service_status import StatusReporter
 from services.simulator.service import SimulatorService
@@ -298,4 +298,4 @@ def _setup(args: argparse.Namespace) -> tuple[BusOptions, object]:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    exit_process(main())
