@@ -19,10 +19,11 @@ import msgspec
 
 from antnav.mission import InProcessGlobalPlanner
 from antnav.robot_loop import RobotLoop, through
-from common.messages import MissionOutcome, NavigationGoal, Time, map_to_msg
+from common.messages import MissionOutcome, NavigationGoal, Time, VelocityCommand, map_to_msg
 from common.topics import DEFAULT_NAMESPACE, Topics
 from services.local_planner.config import PlannerConfig
 from services.local_planner.core import LocalPlannerCore, LocalPlannerSettings, Variant
+from services.local_planner.latency import LatencyCompensation, sensed_ahead
 from services.local_planner.navigator import Navigator
 from services.simulator.core import FINAL_STATUSES
 from services.simulator.fleet_core import FleetSimulatorCore
@@ -62,12 +63,17 @@ def run_fleet_in_process(
     algorithm: str = "improved-aco",
     wire: bool = True,
     config: PlannerConfig | None = None,
+    late_base: bool = False,
+    compensate: bool = False,
 ) -> FleetRun:
     """Every robot of ``scenario`` to its goal in one world, lockstep, no network.
 
     ``seed`` is every robot's planning seed (None: the scenario's); ``config`` the
     local planners' configuration (None: the preset of ``variant``, or the
-    scenario's ``[planner]`` table).
+    scenario's ``[planner]`` table).  ``late_base``: every command comes into force
+    one period late, as on a CPU-saturated realtime machine whose planners answer after
+    the period's boundary; ``compensate``: the planners plan from where the robot will
+    be then (:mod:`services.local_planner.latency`, what the realtime service does).
     """
     if config is not None and config.variant != variant:
         raise ValueError(f"a {config.variant} configuration for the {variant} DWA")
@@ -113,19 +119,35 @@ def run_fleet_in_process(
         else:
             headings[name] = ready.initial_heading_rad
     sim.set_initial_headings(headings)
+    compensations = {
+        name: LatencyCompensation(loop.core.settings.limits, loop.core.settings.control_period_s)
+        for name, loop in loops.items()
+    }
+    held: dict[str, VelocityCommand | None] = {}
     while ticks := sim.tick_messages():
         answers = {}
         announced = []
         for name, tick in ticks.items():
+            k, compensation = tick.odometry.tick, compensations[name]
+            compensation.arrived(k, at_s=k)  # the clock in ticks; a late answer comes after k + 1
+            if compensate:
+                odometry, lead_s = compensation.carried_forward(tick.odometry)
+                tick = replace(tick, odometry=odometry, sensed=sensed_ahead(tick.sensed, lead_s))
             outputs = loops[name].publish_tick(tick)
+            if (command := outputs.command) is not None:
+                sent_s = k + (1.5 if late_base else 0.5)
+                compensation.sent(k, command.v_mps, command.w_rps, at_s=sent_s)
             answers[name] = (outputs.command, outputs.status)
+            if late_base:  # the base latches the command of the tick before
+                answers[name] = (held.get(name), outputs.status)
+                held[name] = outputs.command
             if outputs.local_plan is not None:
                 announced.append((name, outputs.local_plan))
         for name, plan in announced:  # each robot hears the others' plans of this tick
             for other, loop in loops.items():
                 if other != name:
                     loop.core.on_peer_plan(name, plan)
-        sim.apply(answers)
+        sim.apply(answers, latest=late_base)
     robots = []
     for name, loop in loops.items():
         messages.append((loop.topics.ground_truth, sim.robots[name].ground_truth()))

@@ -1,22 +1,21 @@
 """The local planner's shell: :class:`~services.local_planner.core.LocalPlannerCore` on the bus.
 
-Start-up, in this order (protocol step 4): subscribe to ``{ns}/map``,
-``{ns}/{robot}/sensed``, ``{ns}/{robot}/odom`` and ``{ns}/clock`` and to the simulator's
-liveliness; ask ``{ns}/map`` for the latched map until it answers; compile (or
-load from numba's cache) the DWA kernels and run a tiny Navigator step; only
-then declare the ``local_planner`` liveliness token.
+Start-up, in this order (protocol step 4): subscribe to ``{ns}/map``, ``{ns}/{robot}/sensed``,
+``{ns}/{robot}/odom``, ``{ns}/clock`` and the simulator's liveliness; ask ``{ns}/map`` for
+the latched map until it answers; compile (or load from numba's cache) the DWA kernels
+and run a tiny Navigator step; only then declare the ``local_planner`` liveliness token.
 
 The main thread handles the messages one at a time, in arrival order
 (Zenoh's callbacks only queue them), so the core sees exactly one ordered
 stream — the one a recording holds:
 
 * a sensor reading is kept until the odometry of its tick;
-* an odometry of tick ``k`` waits briefly for the reading of tick ``k`` if it
-  has not come yet, goes to the core, and a plan request the core returns is
-  asked synchronously on ``{ns}/plan`` (``--plan-timeout-s``), again and again
-  within bounds (:mod:`services.local_planner.plan_asking`: every mission ends).
-  Then ``VelocityCommand``, ``LocalPlan`` and ``NavigationStatus`` are published,
-  in this order;
+* an odometry of tick ``k`` waits briefly for the reading of tick ``k`` if it has not
+  come yet, goes to the core (in realtime carried forward through a command the base
+  has not latched yet, :mod:`.latency`), and a plan request the core returns is asked
+  synchronously on ``{ns}/plan`` (``--plan-timeout-s``), again and again within bounds
+  (:mod:`.plan_asking`: every mission ends).  Then ``VelocityCommand``, ``LocalPlan``
+  and ``NavigationStatus`` are published, in this order;
 * a goal (``{ns}/{robot}/goal``, from any session) goes to the core
   (:mod:`services.local_planner.goals`): the statuses of a preempted goal are
   published at once, and a goal that came while idle starts from the newest
@@ -34,8 +33,8 @@ a plan that kept failing, no progress), ``plan_requests``, ``plan_failures``,
 planner's A* fallback on a large map), ``replans_deferred`` (ticks answered
 without asking, during a back-off), ``odometry_skipped``, ``ticks_answered``,
 ``ticks_answered_again`` (a tick that came again, answered again),
-``goals_received``, ``goals_repeated`` and ``errors`` (messages the core could not
-use: logged at most once a second per kind, never fatal).
+``ticks_planned_ahead`` (carried forward), ``goals_received``, ``goals_repeated`` and
+``errors`` (messages the core could not use: logged at most once a second, never fatal).
 """
 
 from __future__ import annotations
@@ -74,6 +73,7 @@ from services.local_planner.core import (
     TickOutputs,
 )
 from services.local_planner.inbox import Event, Inbox
+from services.local_planner.latency import LatencyCompensation, sensed_ahead
 from services.local_planner.peer_links import PeerLinks
 from services.local_planner.plan_asking import (
     FIRST_BACKOFF_S,
@@ -126,6 +126,7 @@ class LocalPlannerService(PlanAsking):
         self.shutdown = shutdown
         self.counters = counters
         self.core = LocalPlannerCore(settings)
+        self.latency = LatencyCompensation(settings.limits, settings.control_period_s)
         self.inbox = Inbox()
         self.simulator_alive = threading.Event()
         self.stats: dict[str, int] = {
@@ -186,7 +187,7 @@ class LocalPlannerService(PlanAsking):
                 session,
                 topics.odom,
                 Odometry,
-                lambda m: self.inbox.put("odom", m),
+                self._on_odometry,
                 counters=counters,
                 senders=self.simulator,
             ),
@@ -217,6 +218,10 @@ class LocalPlannerService(PlanAsking):
 
         self.peer_links = PeerLinks(session, topics, self.core, counters)
 
+    def _on_odometry(self, msg: Odometry) -> None:
+        self.latency.arrived(msg.tick)
+        self.inbox.put("odom", msg)
+
     def _on_clock(self, msg: ClockTick) -> None:
         self.clock_mode = msg.mode
 
@@ -240,6 +245,7 @@ class LocalPlannerService(PlanAsking):
             "peer_plans_late": self.peer_links.late,
             "peer_plans_received": core.peers.received,
             "peer_plan_tiles": self.peer_links.tiles,
+            "ticks_planned_ahead": self.latency.lagging_ticks,
         }
         return {**self.counters.as_status_counters(), **self.stats, **extra}
 
@@ -360,10 +366,12 @@ class LocalPlannerService(PlanAsking):
 
     def handle_odometry(self, odom: Odometry) -> None:
         """One tick: sensed reading, core step, plan queries, publications."""
+        realtime = self.clock_mode == "realtime"
+        odom, lead_s = self.latency.carried_forward(odom) if realtime else (odom, 0.0)
         if not self.core.has_sensed(odom.tick):
             sensed = self.inbox.take_sensed(odom.tick, SENSED_WAIT_S)
             if sensed is not None:
-                self.core.on_sensed(sensed)
+                self.core.on_sensed(sensed_ahead(sensed, lead_s))
             else:
                 log.warning("tick %d: no sensor reading; stepping with an empty one", odom.tick)
         self.peer_links.wait(odom, self.clock_mode)  # lockstep: the plans of the tick before
@@ -409,6 +417,7 @@ class LocalPlannerService(PlanAsking):
         if outputs.command is not None:
             self._answered = outputs
             self.cmd_pub.publish(outputs.command)
+            self.latency.sent(outputs.command.tick, outputs.command.v_mps, outputs.command.w_rps)
             self.stats["ticks_answered"] += 1
         if outputs.local_plan is not None:
             self.plan_pub.publish(outputs.local_plan)

@@ -1,0 +1,114 @@
+"""Latency compensation (realtime): plan from where the robot will be when the command applies.
+
+A realtime base latches the newest command at each period's boundary.  A planner that
+answers after the boundary (a CPU-saturated machine) has its command latched a period
+late: the robot drove the period on the command before, and every later command comes
+into force a period after the odometry it was computed from.  A DWA that plans from the
+odometry then plans from a state already gone: asked to brake it asks for the same step
+down twice (the odometry still shows the speed before the last step down), so the robot
+brakes at half the deceleration and stops twice as far away — the contacts of the
+CPU-saturated 32-robot runs (session 10).
+
+:class:`LatencyCompensation` tells from the clock: the command answering the tick before
+went out after this tick's odometry had arrived, so the base had stepped (and published
+this odometry) without it; it comes into force at the next boundary and holds a period.
+The robot's pose and velocity are carried forward through that period (the base's limits,
+:func:`sim.kinematics.apply_limits`, then the unicycle arc, Eq 4.1 integrated), the sensed
+moving obstacles by the same time at their velocity, and the planner plans from there.  A
+command sent before the odometry arrived leaves the odometry as it is: in lockstep (the
+simulator waits for every answer) nothing ever changes.  A base that applies a command
+on receipt (a real robot) is also served: the late command drives it until the next one
+arrives, about a period.
+"""
+
+from __future__ import annotations
+
+import time
+from collections import OrderedDict
+from collections.abc import Callable
+from typing import TypeVar
+
+import msgspec
+import numpy as np
+
+from common.messages import Odometry, SensedObstaclesMsg, Time
+from common.robot import RobotLimits
+from sim.kinematics import apply_limits, arc_poses, wrap_angle_rad
+
+KEPT = 16
+"""Odometry arrivals and commands remembered, by tick."""
+Kept = TypeVar("Kept")
+
+
+class LatencyCompensation:
+    """When each odometry arrived and each command went out; the odometry carried forward
+    through a command that went out after it."""
+
+    def __init__(
+        self,
+        limits: RobotLimits,
+        control_period_s: float,
+        clock: Callable[[], float] = time.monotonic,
+    ) -> None:
+        self.limits = limits
+        self.control_period_s = control_period_s
+        self._clock = clock
+        self._arrived: OrderedDict[int, float] = OrderedDict()
+        self._sent: OrderedDict[int, tuple[float, float, float]] = OrderedDict()
+        self.lagging_ticks = 0
+        """Ticks planned from a state carried forward (for the service's status)."""
+
+    def arrived(self, tick: int, at_s: float | None = None) -> None:
+        """The odometry of ``tick`` arrived (now, or at ``at_s`` on the same clock)."""
+        _keep(self._arrived, tick, self._clock() if at_s is None else at_s)
+
+    def sent(self, tick: int, v_mps: float, w_rps: float, at_s: float | None = None) -> None:
+        """The command answering ``tick`` went out (now, or at ``at_s``)."""
+        _keep(self._sent, tick, (v_mps, w_rps, self._clock() if at_s is None else at_s))
+
+    def in_flight(self, odom: Odometry) -> tuple[float, float] | None:
+        """The command that went out after ``odom`` arrived, answering an earlier tick: the
+        base has not latched it yet (None when there is none, or no arrival is known)."""
+        arrived_s = self._arrived.get(odom.tick)
+        earlier = [tick for tick in self._sent if tick < odom.tick]
+        if arrived_s is None or not earlier:
+            return None
+        v_mps, w_rps, sent_s = self._sent[max(earlier)]
+        return (v_mps, w_rps) if sent_s > arrived_s else None
+
+    def carried_forward(self, odom: Odometry) -> tuple[Odometry, float]:
+        """``odom`` as it will be when this tick's command comes into force, and how far
+        ahead that is (s); ``odom`` itself and 0 when nothing is in flight."""
+        command = self.in_flight(odom)
+        if command is None:
+            return odom, 0.0
+        self.lagging_ticks += 1
+        period_s = self.control_period_s
+        v, w = apply_limits(self.limits, odom.v, odom.w, *command, period_s)
+        xs, ys, thetas = arc_poses(odom.x, odom.y, odom.theta, v, w, np.array([period_s]))
+        stamp = Time.from_seconds(odom.stamp.sec + odom.stamp.nsec * 1e-9 + period_s)
+        ahead = msgspec.structs.replace(
+            odom, stamp=stamp, x=float(xs[0]), y=float(ys[0]),
+            theta=wrap_angle_rad(float(thetas[0])), v=v, w=w,
+        )  # fmt: skip
+        return ahead, period_s
+
+
+def _keep(kept: OrderedDict[int, Kept], tick: int, value: Kept) -> None:
+    kept[tick] = value
+    kept.move_to_end(tick)
+    while len(kept) > KEPT:
+        kept.popitem(last=False)
+
+
+def sensed_ahead(msg: SensedObstaclesMsg, lead_s: float) -> SensedObstaclesMsg:
+    """The moving obstacles of ``msg`` where their velocity takes them in ``lead_s``."""
+    if lead_s <= 0.0 or not msg.moving:
+        return msg
+    moving = [
+        msgspec.structs.replace(o, x=o.x + o.vx * lead_s, y=o.y + o.vy * lead_s) for o in msg.moving
+    ]
+    return msgspec.structs.replace(msg, moving=moving)
+
+
+__all__ = ["LatencyCompensation", "sensed_ahead"]
