@@ -129,7 +129,9 @@ def run_fleet_in_process(
         announced = []
         for name, tick in ticks.items():
             k, compensation = tick.odometry.tick, compensations[name]
-            compensation.arrived(k, at_s=k)  # the clock in ticks; a late answer comes after k + 1
+            compensation.arrived(
+                tick.odometry, at_s=k
+            )  # the clock in ticks; a late answer comes after k + 1
             if compensate:
                 odometry, lead_s = compensation.carried_forward(tick.odometry)
                 tick = replace(tick, odometry=odometry, sensed=sensed_ahead(tick.sensed, lead_s))

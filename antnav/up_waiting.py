@@ -76,7 +76,8 @@ def wait_ready(
     from common.bus import ServicesNotReadyError, wait_for_services
 
     extra = max(0, len(deployment.services) - 5) * READY_TIMEOUT_PER_PROCESS_S
-    deadline = time.monotonic() + READY_TIMEOUT_S + extra
+    began = time.monotonic()
+    deadline = began + READY_TIMEOUT_S + extra
     while True:
         dead = deployment.crashed()
         for service in [s for s in dead if recording_failed(s)]:
@@ -89,8 +90,15 @@ def wait_ready(
             wait_for_services(session, topics, names, timeout_s=1.0)
             return
         except ServicesNotReadyError as err:
-            if time.monotonic() > deadline:
-                raise CliError("not_ready", str(err), EXIT_NO_RESULT) from None
+            if time.monotonic() > deadline:  # the whole wait, not the last second of it
+                waited_s = round(time.monotonic() - began)
+                waited = ServicesNotReadyError(err.missing, err.alive, waited_s)
+                raise CliError(
+                    "not_ready",
+                    f"{waited} (on a fresh checkout every process first compiles its numba "
+                    "kernels; the next start is faster)",
+                    EXIT_NO_RESULT,
+                ) from None
 
 
 def crash_message(service: ServiceProcess) -> str:

@@ -9,16 +9,17 @@ down twice (the odometry still shows the speed before the last step down), so th
 brakes at half the deceleration and stops twice as far away — the contacts of the
 CPU-saturated 32-robot runs (session 10).
 
-:class:`LatencyCompensation` tells from the clock: the command answering the tick before
-went out after this tick's odometry had arrived, so the base had stepped (and published
-this odometry) without it; it comes into force at the next boundary and holds a period.
-The robot's pose and velocity are carried forward through that period (the base's limits,
-:func:`sim.kinematics.apply_limits`, then the unicycle arc, Eq 4.1 integrated), the sensed
-moving obstacles by the same time at their velocity, and the planner plans from there.  A
-command sent before the odometry arrived leaves the odometry as it is: in lockstep (the
-simulator waits for every answer) nothing ever changes.  A base that applies a command
-on receipt (a real robot) is also served: the late command drives it until the next one
-arrives, about a period.
+:class:`LatencyCompensation` tells from the odometry itself: the velocity of tick ``k`` is
+the base's limits (:func:`sim.kinematics.apply_limits`, what every base enforces) applied
+to the velocity of tick ``k − 1`` and the command it latched, so it shows whether that was
+the answer to tick ``k − 1`` (on time) or the one before (late).  When both explain it (the
+same command twice) the verdict of the tick before holds; when neither does (a base that
+measures with noise, a real robot) the clock decides: the answer to the tick before went
+out after this odometry arrived.  A late command comes into force at the next boundary and
+holds a period: the robot's pose and velocity are carried forward through that period
+(the limits, then the unicycle arc, Eq 4.1 integrated), the sensed moving obstacles by the
+same time at their velocity, and the planner plans from there.  In lockstep (the simulator
+waits for every answer) nothing ever changes.
 """
 
 from __future__ import annotations
@@ -37,12 +38,14 @@ from sim.kinematics import apply_limits, arc_poses, wrap_angle_rad
 
 KEPT = 16
 """Odometry arrivals and commands remembered, by tick."""
+MATCH_TOL = 1e-9
+"""How close (m/s, rad/s) the odometry's velocity must be to what a command gives."""
 Kept = TypeVar("Kept")
 
 
 class LatencyCompensation:
-    """When each odometry arrived and each command went out; the odometry carried forward
-    through a command that went out after it."""
+    """The odometries and the commands of the last ticks, and when each came or went; the
+    odometry carried forward through a command the base has not latched yet."""
 
     def __init__(
         self,
@@ -53,28 +56,47 @@ class LatencyCompensation:
         self.limits = limits
         self.control_period_s = control_period_s
         self._clock = clock
-        self._arrived: OrderedDict[int, float] = OrderedDict()
+        self._arrived: OrderedDict[int, tuple[Odometry, float]] = OrderedDict()
         self._sent: OrderedDict[int, tuple[float, float, float]] = OrderedDict()
+        self._late = False
         self.lagging_ticks = 0
         """Ticks planned from a state carried forward (for the service's status)."""
 
-    def arrived(self, tick: int, at_s: float | None = None) -> None:
-        """The odometry of ``tick`` arrived (now, or at ``at_s`` on the same clock)."""
-        _keep(self._arrived, tick, self._clock() if at_s is None else at_s)
+    def arrived(self, odom: Odometry, at_s: float | None = None) -> None:
+        """``odom`` arrived (now, or at ``at_s`` on the same clock)."""
+        _keep(self._arrived, odom.tick, (odom, self._clock() if at_s is None else at_s))
 
     def sent(self, tick: int, v_mps: float, w_rps: float, at_s: float | None = None) -> None:
         """The command answering ``tick`` went out (now, or at ``at_s``)."""
         _keep(self._sent, tick, (v_mps, w_rps, self._clock() if at_s is None else at_s))
 
     def in_flight(self, odom: Odometry) -> tuple[float, float] | None:
-        """The command that went out after ``odom`` arrived, answering an earlier tick: the
-        base has not latched it yet (None when there is none, or no arrival is known)."""
-        arrived_s = self._arrived.get(odom.tick)
+        """The command answering an earlier tick that the base had not latched at ``odom``
+        (None when the newest one was latched, or nothing tells)."""
         earlier = [tick for tick in self._sent if tick < odom.tick]
-        if arrived_s is None or not earlier:
+        if not earlier:
             return None
-        v_mps, w_rps, sent_s = self._sent[max(earlier)]
-        return (v_mps, w_rps) if sent_s > arrived_s else None
+        newest = self._sent[max(earlier)]
+        arrival = self._arrived.get(odom.tick)
+        late = arrival is not None and newest[2] > arrival[1]
+        before = self._arrived.get(odom.tick - 1)
+        if before is not None and len(earlier) >= 2:
+            on_time = self._explains(before[0], newest, odom)
+            one_late = self._explains(before[0], self._sent[sorted(earlier)[-2]], odom)
+            if on_time != one_late:
+                late = one_late
+            elif on_time:  # the same command twice: as the tick before
+                late = self._late
+        self._late = late
+        return (newest[0], newest[1]) if late else None
+
+    def _explains(
+        self, before: Odometry, command: tuple[float, float, float], odom: Odometry
+    ) -> bool:
+        """Whether the base, latching ``command`` at ``before``, reaches ``odom``'s velocity."""
+        v, w = apply_limits(self.limits, before.v, before.w, command[0], command[1],
+                            self.control_period_s)  # fmt: skip
+        return abs(v - odom.v) <= MATCH_TOL and abs(w - odom.w) <= MATCH_TOL
 
     def carried_forward(self, odom: Odometry) -> tuple[Odometry, float]:
         """``odom`` as it will be when this tick's command comes into force, and how far

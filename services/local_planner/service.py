@@ -219,7 +219,7 @@ class LocalPlannerService(PlanAsking):
         self.peer_links = PeerLinks(session, topics, self.core, counters)
 
     def _on_odometry(self, msg: Odometry) -> None:
-        self.latency.arrived(msg.tick)
+        self.latency.arrived(msg)
         self.inbox.put("odom", msg)
 
     def _on_clock(self, msg: ClockTick) -> None:

@@ -109,3 +109,21 @@ def test_animate_is_refused_for_a_fleet_with_a_clear_error(tmp_path: Path) -> No
         cwd=REPO, capture_output=True, text=True, timeout=600,
     )  # fmt: skip
     assert done.returncode == 2 and "--plot" in done.stderr and "Traceback" not in done.stderr
+
+
+def test_on_a_base_that_latches_commands_a_period_late_only_a_compensated_planner_is_safe() -> None:
+    """The CPU-saturated realtime machine, emulated: every answer comes after the next
+    odometry, so the base drives each period on the command before.  Planning from the
+    odometry, the robot meeting the corridor's oncoming obstacle brakes at half the
+    deceleration and is hit; planning from where it will be (latency compensation, as the
+    realtime service does) it passes as on time."""
+    scenario = load_named_scenario("corridor-oncoming")
+    (late,) = run_fleet_in_process(scenario, "improved", 0, wire=False, late_base=True).robots
+    (compensated,) = run_fleet_in_process(
+        scenario, "improved", 0, wire=False, late_base=True, compensate=True
+    ).robots
+    assert late.outcome.collisions > 0
+    assert compensated.outcome.reached and compensated.outcome.collisions == 0
+    (on_time,) = run_fleet_in_process(scenario, "improved", 0, wire=False, compensate=True).robots
+    (plain,) = run_fleet_in_process(scenario, "improved", 0, wire=False).robots
+    assert on_time.trajectory == plain.trajectory  # nothing in flight: nothing changes

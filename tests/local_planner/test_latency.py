@@ -32,11 +32,11 @@ def _base_step(odom: Odometry, command: tuple[float, float]) -> Odometry:
 def test_an_odometry_that_came_after_the_last_command_is_planned_from_as_it_is() -> None:
     compensation = LatencyCompensation(LIMITS, PERIOD_S)
     first = _odom(10, 1.0, 2.0, 0.3, 0.6, 0.1)
-    compensation.arrived(10, at_s=1.0)
+    compensation.arrived(first, at_s=1.0)
     assert compensation.carried_forward(first) == (first, 0.0)  # nothing sent yet
     compensation.sent(10, 0.55, 0.0, at_s=1.03)
     on_time = _base_step(first, (0.55, 0.0))
-    compensation.arrived(11, at_s=1.1)
+    compensation.arrived(on_time, at_s=1.1)
     assert compensation.carried_forward(on_time) == (on_time, 0.0)
     assert compensation.lagging_ticks == 0
 
@@ -45,7 +45,7 @@ def test_a_command_that_went_out_after_the_next_odometry_is_carried_forward_thro
     compensation = LatencyCompensation(LIMITS, PERIOD_S)
     odom10 = _odom(10, 1.0, 2.0, 0.3, 0.6, 0.1)
     compensation.sent(9, 0.55, 0.0, at_s=1.02)  # the answer to tick 9, after tick 10 came
-    compensation.arrived(10, at_s=1.0)
+    compensation.arrived(odom10, at_s=1.0)
     ahead, lead_s = compensation.carried_forward(odom10)
     assert lead_s == pytest.approx(PERIOD_S)
     expected = _base_step(odom10, (0.55, 0.0))
@@ -82,7 +82,7 @@ def _stop_distance_m(compensate: bool) -> float:
     odom = _odom(0, 0.0, 0.0, 0.0, LIMITS.max_speed_mps, 0.0)
     held = (odom.v, 0.0)
     for _ in range(200):
-        compensation.arrived(odom.tick, at_s=odom.tick)
+        compensation.arrived(odom, at_s=odom.tick)
         planned = compensation.carried_forward(odom)[0] if compensate else odom
         command = (max(planned.v - LIMITS.decel_mps2 * PERIOD_S, 0.0), 0.0)
         compensation.sent(odom.tick, *command, at_s=odom.tick + 1.5)
@@ -98,3 +98,28 @@ def test_braking_on_a_late_base_stops_where_braking_can_only_when_compensated() 
     compensated_m = _stop_distance_m(compensate=True)
     assert late_m > 1.8 * ideal_m  # half the deceleration: twice the distance
     assert compensated_m < ideal_m + LIMITS.max_speed_mps * PERIOD_S + 0.05  # a period late
+
+
+def test_the_odometry_tells_a_late_command_even_when_the_clock_does_not() -> None:
+    """On a starved machine the odometry can itself come late (it waited in the hub), after
+    the answer to the tick before went out: its velocity still shows which command the base
+    latched."""
+    compensation = LatencyCompensation(LIMITS, PERIOD_S)
+    odom9 = _odom(9, 1.0, 2.0, 0.3, 0.6, 0.1)
+    compensation.arrived(odom9, at_s=0.9)
+    compensation.sent(8, 0.6, 0.1, at_s=0.85)
+    compensation.sent(9, 0.55, 0.0, at_s=0.99)
+    odom10 = _base_step(odom9, (0.6, 0.1))  # the base latched the answer to tick 8
+    compensation.arrived(odom10, at_s=1.05)  # after the answer to tick 9 went out
+    ahead, lead_s = compensation.carried_forward(odom10)
+    assert lead_s == pytest.approx(PERIOD_S) and ahead.v == pytest.approx(0.55)
+    # the same command twice explains either way: the verdict of the tick before holds
+    compensation.sent(10, 0.55, 0.0, at_s=1.2)
+    odom11 = _base_step(odom10, (0.55, 0.0))
+    compensation.arrived(odom11, at_s=1.15)
+    assert compensation.carried_forward(odom11)[1] == pytest.approx(PERIOD_S)
+    # and a velocity only the newest answer explains: on time again
+    compensation.sent(11, 0.5, 0.0, at_s=1.18)
+    odom12 = _base_step(odom11, (0.5, 0.0))
+    compensation.arrived(odom12, at_s=1.3)
+    assert compensation.carried_forward(odom12) == (odom12, 0.0)
