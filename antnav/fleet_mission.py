@@ -129,9 +129,8 @@ def run_fleet_in_process(
         announced = []
         for name, tick in ticks.items():
             k, compensation = tick.odometry.tick, compensations[name]
-            compensation.arrived(
-                tick.odometry, at_s=k
-            )  # the clock in ticks; a late answer comes after k + 1
+            # the clock counts ticks: a late answer goes out after the next odometry came
+            compensation.arrived(tick.odometry, at_s=k)
             if compensate:
                 odometry, lead_s = compensation.carried_forward(tick.odometry)
                 tick = replace(tick, odometry=odometry, sensed=sensed_ahead(tick.sensed, lead_s))
