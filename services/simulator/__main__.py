@@ -62,7 +62,9 @@ counters plus ``tick``, ``missed_ticks``, ``missions``, ``resent_ticks``,
 ``cmd_interval_p99_ms`` (wall time between two velocity commands of a mission as they
 arrived, :mod:`services.simulator.pacing`; a fleet's per robot, ``...:NAME``, and its
 ``missed_ticks:NAME``: in realtime the ticks a robot drove on its previous command
-because the new one came after the step).
+because the new one came after the step) and ``late_commands`` (``...:NAME``; realtime:
+commands that came into force a period or more after their tick — a planner that fell
+behind, whose every later command is then a period late too).
 
 A restarted simulator starts the scenario again from its start (nothing of the
 world survives a crash); the local planner, which forgot the old mission when

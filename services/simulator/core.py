@@ -88,6 +88,9 @@ class SimulatorCore:
     steps: int = field(init=False, default=0)
     missed_ticks: int = field(init=False, default=0)
     """Ticks stepped with no command for them (lockstep deadline, or no new command)."""
+    late_commands: int = field(init=False, default=0)
+    """Realtime: commands that came into force a period or more after their tick (they came
+    after the step of their tick): the planner was that far behind."""
     done: bool = field(init=False, default=False)
     reached: bool = field(init=False, default=False)
     reason: str = field(init=False, default="")
@@ -120,7 +123,7 @@ class SimulatorCore:
             return
         self.done = self.reached = False
         self.reason = self.reason_code = ""
-        self.steps = self.missed_ticks = self.replans = 0
+        self.steps = self.missed_ticks = self.late_commands = self.replans = 0
         self._compute_ms, self._samples = 0.0, 0
         self._counted_ticks.clear()
         self._last_status_tick = -1
@@ -308,6 +311,7 @@ class SimulatorCore:
             assert command is not None
             self.world.receive(command.v_mps, command.w_rps, self.tick_time_s(command.tick))
             self._applied_command_tick = command.tick
+            self.late_commands += command.tick < self.tick
         else:
             self.missed_ticks += 1
         return False

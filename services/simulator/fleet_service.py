@@ -101,6 +101,8 @@ class FleetSimulatorService:
         # command came after the step, so the base drove the tick on the one before).
         missed = {f"missed_ticks:{name}": robot.missed_ticks
                   for name, robot in self.core.robots.items()}  # fmt: skip
+        missed |= {f"late_commands:{name}": robot.late_commands
+                   for name, robot in self.core.robots.items()}  # fmt: skip
         return {**self.counters.as_status_counters(), **self.stats, **pacing, **missed,
                 "tick": self.core.fleet.steps, "robots": len(self.links)}  # fmt: skip
 

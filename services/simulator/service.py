@@ -80,7 +80,10 @@ class SimulatorService:
 
     def status_counters(self) -> dict[str, int]:
         core = self.core
-        extra = {"tick": core.tick, "missed_ticks": core.missed_ticks} if core else {}
+        extra = (
+            {"tick": core.tick, "missed_ticks": core.missed_ticks,
+             "late_commands": core.late_commands} if core else {}
+        )  # fmt: skip
         pacing = self.link.pacing_counters()
         return {**self.counters.as_status_counters(), **self.stats, **extra, **pacing}
 

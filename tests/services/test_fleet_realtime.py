@@ -87,6 +87,7 @@ def test_in_realtime_every_robot_is_stepped_on_the_wall_clock_and_reaches(
     paced = statuses.wait_for(lambda m: "cmd_interval_p99_ms:west" in m[-1].counters, WAIT_S)
     assert all(f"cmd_interval_p50_ms:{name}" in paced[-1].counters for name in NAMES)
     assert all(f"missed_ticks:{name}" in paced[-1].counters for name in NAMES)
+    assert all(f"late_commands:{name}" in paced[-1].counters for name in NAMES)
     stamps = [o.stamp.sec + o.stamp.nsec * 1e-9 for o in west_odom.messages]
     ticks = [o.tick for o in west_odom.messages]
     assert ticks == sorted(ticks) and len(set(ticks)) > 100  # one odometry per period

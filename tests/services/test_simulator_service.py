@@ -240,7 +240,10 @@ def test_realtime_applies_the_newest_command_once_with_its_own_stamp() -> None:
     assert sim.missed_ticks == 1
     sim.tick_messages()
     sim.apply_latest(_command(5, 0.5, 0.0), None)  # from the future: not yet
-    assert sim.missed_ticks == 2
+    assert sim.missed_ticks == 2 and sim.late_commands == 0
+    sim.tick_messages()
+    sim.apply_latest(_command(2, 0.4, 0.0), None)  # the answer to tick 2, at tick 3: late
+    assert sim.late_commands == 1 and sim.missed_ticks == 2
     for _ in range(10):  # the last command (tick 0) times out after 0.5 s
         sim.tick_messages()
         sim.apply_latest(_command(0, 0.5, 0.0), None)
