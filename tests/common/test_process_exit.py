@@ -22,29 +22,21 @@ BUFFERED = {name: value for name, value in os.environ.items() if name != "PYTHON
 """The child's stdout block-buffered, as a service's is under a launcher's pipe."""
 
 
+def _run(script: str) -> subprocess.CompletedProcess[str]:
+    return subprocess.run(
+        [sys.executable, "-c", script], capture_output=True, text=True, timeout=60,
+        check=False, env=BUFFERED,
+    )  # fmt: skip
+
+
 def test_exit_process_keeps_the_status_and_flushes_what_was_written() -> None:
-    done = subprocess.run(
-        [sys.executable, "-c", SCRIPT],
-        capture_output=True,
-        text=True,
-        timeout=60,
-        check=False,
-        env=BUFFERED,
-    )
+    done = _run(SCRIPT)
     assert done.returncode == 3
     assert done.stdout == "buffered, no newline"
     assert "logged before the exit" in done.stderr
 
 
 def test_exit_process_survives_a_closed_stdout() -> None:
-    script = SCRIPT.replace("exit_process(3)", "import os; os.close(1); exit_process(3)")
-    done = subprocess.run(
-        [sys.executable, "-c", script],
-        capture_output=True,
-        text=True,
-        timeout=60,
-        check=False,
-        env=BUFFERED,
-    )
+    done = _run(SCRIPT.replace("exit_process(3)", "import os; os.close(1); exit_process(3)"))
     assert done.returncode == 3, done.stderr
     assert "Traceback" not in done.stderr
