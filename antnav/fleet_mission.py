@@ -122,26 +122,27 @@ def run_fleet_in_process(
     compensations = {
         name: LatencyCompensation(loop.core.settings.limits, loop.core.settings.control_period_s)
         for name, loop in loops.items()
+        if compensate
     }
     held: dict[str, VelocityCommand | None] = {}
     while ticks := sim.tick_messages():
         answers = {}
         announced = []
         for name, tick in ticks.items():
-            k, compensation = tick.odometry.tick, compensations[name]
-            # the clock counts ticks: a late answer goes out after the next odometry came
-            compensation.arrived(tick.odometry, at_s=k)
-            if compensate:
+            compensation = compensations.get(name)
+            k = tick.odometry.tick
+            if compensation is not None:
+                # the clock counts ticks: a late answer goes out after the next odometry came
+                compensation.arrived(tick.odometry, at_s=k)
                 odometry, lead_s = compensation.carried_forward(tick.odometry)
                 tick = replace(tick, odometry=odometry, sensed=sensed_ahead(tick.sensed, lead_s))
             outputs = loops[name].publish_tick(tick)
-            if (command := outputs.command) is not None:
+            if compensation is not None and (command := outputs.command) is not None:
                 sent_s = k + (1.5 if late_base else 0.5)
                 compensation.sent(k, command.v_mps, command.w_rps, at_s=sent_s)
-            answers[name] = (outputs.command, outputs.status)
-            if late_base:  # the base latches the command of the tick before
-                answers[name] = (held.get(name), outputs.status)
-                held[name] = outputs.command
+            # a late base latches the command of the tick before
+            answers[name] = (held.get(name) if late_base else outputs.command, outputs.status)
+            held[name] = outputs.command
             if outputs.local_plan is not None:
                 announced.append((name, outputs.local_plan))
         for name, plan in announced:  # each robot hears the others' plans of this tick

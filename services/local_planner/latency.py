@@ -73,16 +73,16 @@ class LatencyCompensation:
     def in_flight(self, odom: Odometry) -> tuple[float, float] | None:
         """The command answering an earlier tick that the base had not latched at ``odom``
         (None when the newest one was latched, or nothing tells)."""
-        earlier = [tick for tick in self._sent if tick < odom.tick]
+        earlier = sorted(tick for tick in self._sent if tick < odom.tick)
         if not earlier:
             return None
-        newest = self._sent[max(earlier)]
+        newest = self._sent[earlier[-1]]
         arrival = self._arrived.get(odom.tick)
         late = arrival is not None and newest[2] > arrival[1]
         before = self._arrived.get(odom.tick - 1)
         if before is not None and len(earlier) >= 2:
             on_time = self._explains(before[0], newest, odom)
-            one_late = self._explains(before[0], self._sent[sorted(earlier)[-2]], odom)
+            one_late = self._explains(before[0], self._sent[earlier[-2]], odom)
             if on_time != one_late:
                 late = one_late
             elif on_time:  # the same command twice: as the tick before
