@@ -8,7 +8,10 @@ with more than ``--min-rows`` moving rows (an announced route is many legs, each
 from one time to the next) is kept.  Then every kept call is replayed and timed, and the
 table gives, per kernel: the calls, their mean rows, the rows that hold at a step's time
 on average (what the kernels ask since they look only at those), and the mean time per
-call.  The outputs of the replay equal the fleet's own calls (checked).
+call.  The outputs of the replay equal the fleet's own calls (checked).  The contact
+calls are also replayed asking the map at every held pose again (``static_clear_steps``
+0): passive safety vouches for the poses its rollout found free; the results must
+not change (checked), only the time.
 """
 
 from __future__ import annotations
@@ -96,17 +99,27 @@ def main(argv: list[str] | None = None) -> int:
             print(f"| {name} | 0 | – | – | – |")
             continue
         rows_at, step_at, steps_at = ROWS_STEP_STEPS[name]
-        began = time.perf_counter()
-        results = [kernel(*call_args) for call_args, _ in kept]
-        per_call_ms = 1000.0 * (time.perf_counter() - began) / len(kept)
-        if not all(same(result, want) for result, (_, want) in zip(results, kept, strict=True)):
-            raise SystemExit(f"{name}: the replay differs from the fleet's own calls")
         rows = statistics.fmean(a[rows_at].shape[0] for a, _ in kept)
         holding = statistics.fmean(
             rows_holding(a[rows_at], a[step_at], a[steps_at]) for a, _ in kept
         )
-        print(f"| {name} | {len(kept)} | {rows:.1f} | {holding:.2f} | {per_call_ms:.3f} |")
+        variants = {name: kept}
+        if name == "contact":  # the same calls asking the map at every held pose too
+            variants["contact, held poses asked again"] = [((*a[:-1], 0), r) for a, r in kept]
+        for label, replayed in variants.items():
+            per_call_ms = replay_ms(kernel, replayed, label)
+            print(f"| {label} | {len(kept)} | {rows:.1f} | {holding:.2f} | {per_call_ms:.3f} |")
     return 0
+
+
+def replay_ms(kernel: Callable[..., Any], calls: list[Call], label: str) -> float:
+    """Mean ms per call of replaying ``calls``; exits if a result differs from the recorded."""
+    began = time.perf_counter()
+    results = [kernel(*call_args) for call_args, _ in calls]
+    per_call_ms = 1000.0 * (time.perf_counter() - began) / len(calls)
+    if not all(same(result, want) for result, (_, want) in zip(results, calls, strict=True)):
+        raise SystemExit(f"{label}: the replay differs from the fleet's own calls")
+    return per_call_ms
 
 
 if __name__ == "__main__":

@@ -68,11 +68,14 @@ class BrakingPlans:
         w_rps: np.ndarray,
         hold_steps: int | None = None,
         ramp: bool = False,
+        rollout_clear: bool = False,
     ) -> np.ndarray:
         """First contact time of each sample's plan (inf: never touched).
 
         ``hold_steps`` None holds for the whole prediction window (a window
         sample's plan); with ``ramp`` the plan starts at the current velocity.
+        ``rollout_clear`` says this step's rollout found every sample free over
+        the window, so the held poses skip their (identical) map queries.
         """
         window, limits, pose = self._window, self._limits, self._pose
         hold = window.rollout_steps if hold_steps is None else hold_steps
@@ -82,6 +85,7 @@ class BrakingPlans:
             limits.decel_mps2, limits.yaw_accel_rps2, self._field, self._moving,
             self._collision_m, 0.0,
             start_vw=(pose.v, pose.w) if ramp else None, accel_mps2=limits.accel_mps2,
+            static_clear_steps=min(hold, window.rollout_steps) if rollout_clear else 0,
         )  # fmt: skip
 
     def brake_now_contact_s(self) -> float:

@@ -304,6 +304,7 @@ def contact_time_kernel(
     start_v_mps: float,
     start_w_rps: float,
     accel_mps2: float,
+    static_clear_steps: int,
 ) -> np.ndarray:
     n = v_mps.shape[0]
     contact = np.full(n, math.inf)
@@ -318,31 +319,49 @@ def contact_time_kernel(
         x = x0_m
         y = y0_m
         theta = theta0_rad
+        # A held sample moves by the rollout kernel's own recurrence, so its poses are the
+        # rollout's to the bit and a caller may vouch for their static clearance.
+        held_turn = w * step_s
+        held_chord = v * step_s
+        if abs(w) >= STRAIGHT_YAW_RATE_RPS:
+            held_chord *= math.sin(0.5 * held_turn) / (0.5 * held_turn)
+        ux = math.cos(theta0_rad + 0.5 * held_turn)
+        uy = math.sin(theta0_rad + 0.5 * held_turn)
+        rot_c = math.cos(held_turn)
+        rot_s = math.sin(held_turn)
         for k in range(1, total_steps + 1):
-            if k > hold_steps:  # braking: both speeds toward zero at their decelerations
-                v = v - decel_mps2 * step_s if v > decel_mps2 * step_s else 0.0
-                if abs(w) > yaw_decel_rps2 * step_s:
-                    w = w - math.copysign(yaw_decel_rps2 * step_s, w)
-                else:
-                    w = 0.0
-            elif ramp:  # toward the held command at the acceleration limits
-                v = ramp_step(v, v_mps[i], accel_mps2 * step_s, decel_mps2 * step_s)
-                w = ramp_step(w, w_rps[i], yaw_decel_rps2 * step_s, yaw_decel_rps2 * step_s)
-            standing = v == 0.0 and w == 0.0
-            if not standing or k == 1:
-                turn = w * step_s
-                chord = v * step_s
-                if abs(w) >= STRAIGHT_YAW_RATE_RPS:
-                    chord *= math.sin(0.5 * turn) / (0.5 * turn)
-                x += chord * math.cos(theta + 0.5 * turn)
-                y += chord * math.sin(theta + 0.5 * turn)
-                theta += turn
+            if not ramp and k <= hold_steps:
+                x += held_chord * ux
+                y += held_chord * uy
+                ux, uy = ux * rot_c - uy * rot_s, ux * rot_s + uy * rot_c
+                theta = theta0_rad + k * held_turn
+                check_static = k > static_clear_steps and (held_chord != 0.0 or k == 1)
+            else:
+                if k > hold_steps:  # braking: both speeds toward zero at their decelerations
+                    v = v - decel_mps2 * step_s if v > decel_mps2 * step_s else 0.0
+                    if abs(w) > yaw_decel_rps2 * step_s:
+                        w = w - math.copysign(yaw_decel_rps2 * step_s, w)
+                    else:
+                        w = 0.0
+                else:  # ramping toward the held command at the acceleration limits
+                    v = ramp_step(v, v_mps[i], accel_mps2 * step_s, decel_mps2 * step_s)
+                    w = ramp_step(w, w_rps[i], yaw_decel_rps2 * step_s, yaw_decel_rps2 * step_s)
+                check_static = not (v == 0.0 and w == 0.0) or k == 1
+                if check_static:
+                    turn = w * step_s
+                    chord = v * step_s
+                    if abs(w) >= STRAIGHT_YAW_RATE_RPS:
+                        chord *= math.sin(0.5 * turn) / (0.5 * turn)
+                    x += chord * math.cos(theta + 0.5 * turn)
+                    y += chord * math.sin(theta + 0.5 * turn)
+                    theta += turn
+            if check_static:
                 static = static_clearance_m(
                     x, y, origin_x_m, origin_y_m, cell_size_m, rows, cols, horizon_m,
                     cell_blocked, cell_floor_m, candidate_start, candidate_x_m, candidate_y_m,
                     contact_below_m,
                 )  # fmt: skip
-            # standing still: the pose, so the static clearance, stays what it was
+            # not checked (standing still, or vouched for): the static clearance stays what it was
             below = static if static < contact_below_m else contact_below_m
             clearance = step_clearance_m(
                 x, y, k, step_s, moving, start, index, below, growth_horizon_s

@@ -210,6 +210,7 @@ def contact_times_s(
     growth_horizon_s: float = 0.0,
     start_vw: tuple[float, float] | None = None,
     accel_mps2: float = 0.0,
+    static_clear_steps: int = 0,
 ) -> np.ndarray:
     """First contact time of each sample's *braking plan*, inf when it never touches.
 
@@ -226,6 +227,12 @@ def contact_times_s(
     (v[i], w[i]) while it holds (``accel_mps2`` up, the decelerations down,
     ``yaw_decel_rps2`` both ways): an escape that first has to speed up, which
     no sample of the dynamic window can express.
+
+    ``static_clear_steps`` is the caller's word that the first that many held poses
+    are clear of the known map: :func:`rollout` of the same samples, field and
+    collision distance found no contact up to that step (its poses are these to the
+    bit).  Their static queries are skipped; the moving obstacles are still asked.
+    Ignored while ramping.
     """
     ramp = start_vw is not None
     start_v, start_w = start_vw if start_vw is not None else (0.0, 0.0)
@@ -241,7 +248,7 @@ def contact_times_s(
         field.candidate_x_m, field.candidate_y_m,
         np.ascontiguousarray(moving, dtype=np.float64).reshape(-1, MOVING_COLUMNS),
         float(collision_distance_m), float(growth_horizon_s),
-        ramp, float(start_v), float(start_w), float(accel_mps2),
+        ramp, float(start_v), float(start_w), float(accel_mps2), int(static_clear_steps),
     )  # fmt: skip
 
 

@@ -193,6 +193,44 @@ def test_braking_plan_contact_kernel_equals_the_plain_python_reference(seed: int
         np.testing.assert_allclose(fast, slow, rtol=0, atol=1e-9)
 
 
+@pytest.mark.parametrize("seed", range(4))
+def test_vouched_held_poses_give_the_same_contact_times_for_the_rollouts_free_samples(
+    seed: int,
+) -> None:
+    """Passive safety passes ``static_clear_steps`` for the samples its rollout found free:
+    their contact times are the full test's (and the reference's), to the bit."""
+    rng = np.random.default_rng(400 + seed)
+    blocked = rng.random((16, 16)) < 0.2
+    blocked[7:10, 7:10] = False  # the start's neighbourhood
+    field = build_clearance_field(OccupancyGrid(blocked), 2.0)
+    moving = pack_moving(
+        [MovingObstacleEstimate(i, *map(float, rng.uniform(0, 16, 2)),
+                                *map(float, rng.uniform(-0.5, 0.5, 2)), "disc", 0.3)
+         for i in range(3)]
+    )  # fmt: skip
+    v = np.concatenate([rng.uniform(0.0, 1.0, 400), [0.0, 0.0]])
+    w = np.concatenate([rng.uniform(-0.35, 0.35, 400), [0.0, 0.3]])
+    x0, y0 = rng.uniform(7.6, 8.4, 2)
+    free = ~rollout(float(x0), float(y0), 0.2, v, w, 0.1, 30, field, moving, 0.1).collided
+    assert 20 < free.sum() < len(v) - 20  # both kinds, so the skip is on a real map
+    args = (float(x0), float(y0), 0.2, v[free], w[free], 0.1, 30, 90, 0.5, 0.9, field, moving,
+            0.1)  # fmt: skip
+    vouched = contact_times_s(*args, static_clear_steps=30)
+    assert np.array_equal(vouched, contact_times_s(*args))
+    np.testing.assert_allclose(vouched, contact_times_reference(*args), rtol=0, atol=1e-9)
+
+
+def test_vouched_held_poses_skip_their_map_queries() -> None:
+    """The word is taken, not checked: a wall 1 m ahead is not seen in the vouched steps."""
+    blocked = np.zeros((20, 20), dtype=np.bool_)
+    blocked[:, 12] = True  # a wall from x = 12 m to 13 m
+    field = build_clearance_field(OccupancyGrid(blocked), 2.0)
+    args = (11.0, 10.0, 0.0, np.array([0.5]), np.array([0.0]), 0.1, 30, 90, 0.5, 0.9, field,
+            NO_MOVING, 0.1)  # fmt: skip
+    assert contact_times_s(*args)[0] == pytest.approx(1.8)
+    assert contact_times_s(*args, static_clear_steps=30)[0] > 3.0  # found only while braking
+
+
 def test_braking_plan_is_touched_when_an_obstacle_will_reach_the_stopping_point() -> None:
     field = build_clearance_field(OccupancyGrid(np.zeros((30, 30), dtype=bool)), 2.0)
     # A disc 3 m east on the robot's line, coming at 0.4 m/s: the window (3 s) is clear,

@@ -25,7 +25,9 @@ class PassiveSafetyCritic(ScoringCritic):
         step = self.context()
         if step.moving.shape[0] == 0:
             return None
-        return np.asarray(np.isinf(step.plans.contact_s(batch.v_mps, batch.w_rps)))
+        # The batch holds only samples whose rollout touched nothing (the admissible set).
+        contact_s = step.plans.contact_s(batch.v_mps, batch.w_rps, rollout_clear=True)
+        return np.asarray(np.isinf(contact_s))
 
     def score(self, batch: TrajectoryBatch) -> None:
         return None
