@@ -3,10 +3,11 @@
 :class:`StatusReporter` publishes ``{ns}/status/{service}`` (``starting`` → ``ready`` →
 ``stopping``) at once on every state change and every ``period_s`` from a daemon thread,
 with the bus counters (published/rejected/foreign/implausible per key), the session's
-connection counters (``hub_lost``, ``hub_restored``: :class:`common.bus.ConnectionWatch`)
-and the service's own (``extra``).  Used as a context manager it starts ``starting`` and
-ends with one last ``stopping`` status after the thread has stopped (so no ``ready``
-follows it) and before the session closes.  A status that cannot be published is logged,
+connection counters (``hub_lost``, ``hub_restored``: :class:`common.bus.ConnectionWatch`),
+the process's full collections (:mod:`common.heap`) and the service's own (``extra``).
+Used as a context manager it starts ``starting`` and ends with one last ``stopping``
+status after the thread has stopped (so no ``ready`` follows it) and before the session
+closes.  A status that cannot be published is logged,
 never fatal: an observer never stops a service.
 """
 
@@ -20,6 +21,7 @@ from types import TracebackType
 import zenoh
 
 from common.bus import BusCounters, Publisher, connection_counters
+from common.heap import collection_counters
 from common.messages import ServiceState, ServiceStatus, Time
 from common.topics import Topics
 
@@ -71,6 +73,7 @@ class StatusReporter:
             counters = {
                 **self._counters.as_status_counters(),
                 **connection_counters(self._session),
+                **collection_counters(),
                 **self._extra(),
             }
             with self._lock:

@@ -54,6 +54,7 @@ from common.bus import (
     open_session,
     options_from_args,
 )
+from common.heap import freeze_startup_heap
 from common.process_exit import exit_process
 from common.service_main import service_main
 from common.service_status import StatusReporter
@@ -145,6 +146,7 @@ def run(options: BusOptions, service: str = SERVICE) -> int:
                         time.perf_counter() - began,
                         describe(options),
                     )
+                    freeze_startup_heap()
                     status.set_state("ready")
                     while not shutdown.wait(MAP_RETRY_S):
                         pass

@@ -60,6 +60,7 @@ from services.local_planner.rollout import (
     RolloutFn,
     pack_moving,
     pose_clearance_m,
+    ramp_step,
     rollout,
 )
 from services.local_planner.tracking import SubgoalTracker, initial_heading
@@ -324,6 +325,7 @@ def warm_up() -> None:
     planner = DWAPlanner(PlannerConfig.improved(), RobotLimits())
     pose = Pose(0.5, 0.5, 0.0, 0.2, 0.0)
     planner.compute_velocity_command(pose, grid, moving, (3.5, 0.5), np.array([[3.5, 0.5]]))
+    ramp_step(0.2, 0.5, 0.05, 0.05)  # a fallback's first command calls it from Python
 
 
 __all__ = [

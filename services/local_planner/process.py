@@ -29,6 +29,7 @@ from common.bus import (
     install_signal_handlers,
     open_session,
 )
+from common.heap import freeze_startup_heap
 from common.process_exit import exit_process
 from common.service_status import StatusReporter
 from common.topics import local_planner_service
@@ -60,7 +61,8 @@ def run(
 def _warm_up(settings: Sequence[LocalPlannerSettings]) -> None:
     began = time.perf_counter()
     warm_up(settings[0])  # the kernels are the process's: compiled once for every robot
-    log.info("DWA kernels ready in %.2f s", time.perf_counter() - began)
+    frozen = freeze_startup_heap()
+    log.info("DWA kernels ready in %.2f s (%d objects frozen)", time.perf_counter() - began, frozen)
 
 
 def serve_robot(

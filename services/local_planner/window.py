@@ -88,22 +88,24 @@ def _toward_zero(value: float, step: float) -> float:
     return 0.0 if abs(value) <= step else value - math.copysign(step, value)
 
 
-def _axis_samples(lo: float, hi: float, count: int, extras: tuple[float, ...]) -> np.ndarray:
-    """``count`` evenly spaced values from lo to hi (both ends included) plus ``extras`` inside."""
+def _axis_samples(lo: float, hi: float, count: int, extras: tuple[float, ...]) -> list[float]:
+    """``count`` evenly spaced values from lo to hi (both ends included) plus ``extras`` inside,
+    ascending.  Plain floats: a few dozen values, cheaper than numpy's calls on them."""
     if hi > lo:
-        values = lo + (hi - lo) / (count - 1) * np.arange(count, dtype=np.float64)
-        values[-1] = hi
+        spacing = (hi - lo) / (count - 1)
+        values = [lo + spacing * i for i in range(count - 1)]
+        values.append(hi)
     else:
-        values = np.array([lo])
+        values = [lo]
     added = [
         min(max(extra, lo), hi)
         for extra in extras
         if lo - _SAME_VALUE_TOL <= extra <= hi + _SAME_VALUE_TOL
-        and float(np.abs(values - extra).min()) > _SAME_VALUE_TOL
+        and min(abs(value - extra) for value in values) > _SAME_VALUE_TOL
     ]
     if not added:
         return values
-    return np.unique(np.concatenate((values, added)))
+    return sorted(set(values).union(added))
 
 
 def sample_velocities(
@@ -126,7 +128,9 @@ def sample_velocities(
     v_brake, _ = braking_command(v_mps, w_rps, limits, control_period_s)
     v_axis = _axis_samples(window.v_min_mps, window.v_max_mps, v_samples, (v_brake, v_mps))
     w_axis = _axis_samples(window.w_min_rps, window.w_max_rps, w_samples, (w_rps, 0.0))
-    return np.repeat(v_axis, w_axis.size), np.tile(w_axis, v_axis.size)
+    v_values = np.array(v_axis, dtype=np.float64)
+    w_values = np.array(w_axis, dtype=np.float64)
+    return np.repeat(v_values, w_values.size), np.tile(w_values, v_values.size)
 
 
 def braking_admissible(

@@ -42,6 +42,7 @@ from common.bus import (
     open_session,
     options_from_args,
 )
+from common.heap import freeze_startup_heap
 from common.messages import MapMsg, MapUpdate, Time
 from common.process_exit import exit_process
 from common.service_main import service_main
@@ -247,6 +248,7 @@ def run(source: MapSource, options: BusOptions) -> int:
                     topics.map,
                     describe(options),
                 )
+                freeze_startup_heap()
                 status.set_state("ready")
                 while not shutdown.wait(POLL_PERIOD_S):
                     watcher.poll()

@@ -67,6 +67,7 @@ from common.bus import (
     open_session,
     options_from_args,
 )
+from common.heap import freeze_startup_heap
 from common.messages import ServiceStatus, Time
 from common.process_exit import exit_process
 from common.recording import (
@@ -264,6 +265,7 @@ def _record(
     session.get(topics.map, on_map_reply, timeout=MAP_QUERY_TIMEOUT_S)
     token = declare_alive(session, topics, SERVICE)
     log.info("recording %s to %s (%s)", topics.everything, recorder.path, describe(options))
+    freeze_startup_heap()
     publish_status("ready")
     _until_stopped(
         lambda: shutdown.is_set() or pipeline.write_failure is not None,

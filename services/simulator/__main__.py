@@ -93,6 +93,7 @@ from common.bus import (
     open_session,
     options_from_args,
 )
+from common.heap import freeze_startup_heap
 from common.messages import (
     MissionOutcome,
 )
@@ -198,6 +199,7 @@ def run(args: argparse.Namespace, options: BusOptions, scenario: object) -> int:
                 declare_alive(session, topics, SERVICE),
                 StatusReporter(session, topics, SERVICE, counters, extra) as status,
             ):
+                freeze_startup_heap()
                 status.set_state("ready")
                 log.info(
                     "%s, %s (%s)", getattr(scenario, "name", "?"), service.mode, describe(options)
@@ -228,6 +230,7 @@ def run_fleet(args: argparse.Namespace, options: BusOptions, scenario: Scenario)
                     session, topics, SERVICE, counters, service.status_counters
                 ) as status,
             ):
+                freeze_startup_heap()
                 status.set_state("ready")
                 log.info("%s, a fleet of %d, %s (%s)", scenario.name, len(service.links),
                          service.mode, describe(options))  # fmt: skip

@@ -30,3 +30,4 @@ def test_the_reporter_says_starting_ready_and_stopping_last_with_every_counter()
     assert [s.state for s in seen].count("stopping") == 1 and seen[-1].state == "stopping"
     assert all(s.counters["widgets"] == 7 for s in seen)
     assert any(key.startswith("published:") for key in seen[-1].counters)
+    assert {"gc_full_collections", "gc_longest_full_ms"} <= set(seen[-1].counters)

@@ -40,13 +40,16 @@ from services.local_planner.kernels import MOVING_COLUMNS, MOVING_SHAPE_DISC
 
 
 class PeerPlan(NamedTuple):
-    """One peer's announcement as received: poses (n, 3), ``step_s`` apart from ``stamp_s``."""
+    """One peer's announcement as received: poses (x, y, θ), ``step_s`` apart from ``stamp_s``.
+
+    The poses stay the message's tuples (an array (n, 3) does too): most announcements
+    are of robots too far away to predict, so they are never made an array."""
 
     name: str
     priority: int
     tick: int
     stamp_s: float
-    poses: np.ndarray
+    poses: Sequence[tuple[float, float, float]] | np.ndarray
     step_s: float
     radius_m: float
 
@@ -105,8 +108,9 @@ def announced_rows(
 ) -> np.ndarray:
     """The rows predicting ``plan``'s robot from ``now_s``: its route, and its route braked
     now (``brake_legs`` legs, then standing)."""
-    times = plan.stamp_s + plan.step_s * np.arange(len(plan.poses)) - now_s
-    xy = plan.poses[:, :2]
+    poses = np.asarray(plan.poses, dtype=np.float64).reshape(-1, 3)
+    times = plan.stamp_s + plan.step_s * np.arange(len(poses)) - now_s
+    xy = poses[:, :2]
     ahead = times > 0.0
     if not ahead.any():  # the whole announcement is past: where it ended, at rest
         return _leg_rows(np.zeros(1), xy[-1:], size_m, True)
@@ -125,6 +129,12 @@ def announced_rows(
         brake_d = speed * brake_t - 0.5 * decel_mps2 * brake_t**2
         rows = np.vstack([rows, _leg_rows(brake_t, _along(route_xy, brake_d), size_m, True)])
     return rows
+
+
+def _stays_away(plan: PeerPlan, near: tuple[float, float, float]) -> bool:
+    """Whether every announced pose is farther than reach + the peer's radius from (x, y)."""
+    x0, y0, bound = near[0], near[1], near[2] + plan.radius_m
+    return all(math.hypot(x - x0, y - y0) > bound for x, y, _ in plan.poses)
 
 
 def _tick_of(plan: PeerPlan) -> int:
@@ -176,7 +186,7 @@ class PeerPlans:
                 priority=priority,
                 tick=msg.tick,
                 stamp_s=msg.stamp.sec + msg.stamp.nsec * 1e-9,
-                poses=np.array(msg.poses, dtype=np.float64).reshape(-1, 3),
+                poses=msg.poses,
                 step_s=msg.step_s if msg.step_s > 0.0 else self._period_s,
                 radius_m=msg.radius_m,
             )
@@ -242,10 +252,8 @@ class PeerPlans:
             if plan is None or now_s - plan.stamp_s > self.config.fresh_s:
                 continue
             name = plan.name
-            if near is not None:
-                gap = np.hypot(plan.poses[:, 0] - near[0], plan.poses[:, 1] - near[1])
-                if float(gap.min()) > near[2] + plan.radius_m:
-                    continue
+            if near is not None and _stays_away(plan, near):
+                continue
             size = plan.radius_m
             if plan.priority < self._own_priority:
                 size += self.config.priority_margin_m
