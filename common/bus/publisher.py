@@ -51,11 +51,13 @@ class Publisher(Generic[M]):
         )
         self._id = self._publisher.id
 
-    def publish(self, msg: M) -> None:
-        """Encode (validating: :class:`MessageError` for e.g. a NaN) and put ``msg``."""
+    def publish(self, msg: M, payload: bytes | None = None) -> None:
+        """Encode (validating: :class:`MessageError` for e.g. a NaN) and put ``msg``;
+        ``payload``: ``encode(msg)`` already made (one message on two keys is encoded once)."""
         if type(msg) is not self.cls:
             raise TypeError(f"{self.key} carries {self.cls.__name__}, not {type(msg).__name__}")
-        payload = encode(msg)
+        if payload is None:
+            payload = encode(msg)
         with self._lock:
             sequence = self.published
             self.published += 1

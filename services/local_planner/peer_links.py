@@ -127,10 +127,11 @@ class PeerLinks:
             if self.poll() == 0:
                 time.sleep(PEER_PLAN_POLL_S)
 
-    def announce(self, plan: LocalPlan) -> None:
-        """In realtime, this robot's plan on its tile's key too (see :meth:`wait`)."""
+    def announce(self, plan: LocalPlan, payload: bytes | None = None) -> None:
+        """In realtime, this robot's plan on its tile's key too (see :meth:`wait`);
+        ``payload``: the plan already encoded."""
         if self.near is not None:
-            self.near.announce(plan)
+            self.near.announce(plan, payload)
 
     def close(self) -> None:
         if self.near is not None:

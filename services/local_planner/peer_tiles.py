@@ -116,8 +116,9 @@ class NearPlanLinks:
         """Hand every plan that came since the last poll on; how many came."""
         return sum(subscriber.poll() for subscriber in self._subscribers.values())
 
-    def announce(self, plan: LocalPlan) -> None:
-        """Put this robot's ``plan`` on the key of the tile its first pose is in."""
+    def announce(self, plan: LocalPlan, payload: bytes | None = None) -> None:
+        """Put this robot's ``plan`` (``payload``: already encoded) on the key of the tile
+        its first pose is in."""
         if not plan.poses:
             return
         x, y, _ = plan.poses[0]
@@ -128,7 +129,7 @@ class NearPlanLinks:
             if len(self._publishers) >= PUBLISHERS_KEPT:
                 self._publishers.pop(next(iter(self._publishers))).undeclare()
         self._publishers[tile] = publisher  # the newest last: the oldest goes first
-        publisher.publish(plan)
+        publisher.publish(plan, payload)
 
     def close(self) -> None:
         """Undeclare every subscription (the robot may subscribe again with :meth:`follow`)."""

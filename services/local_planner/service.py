@@ -65,6 +65,7 @@ from common.messages import (
     Odometry,
     SensedObstaclesMsg,
     VelocityCommand,
+    encode,
 )
 from common.topics import Topics
 from services.local_planner.core import (
@@ -227,13 +228,9 @@ class LocalPlannerService(PlanAsking):
 
     def _on_simulator_token(self, holders: frozenset[str]) -> None:
         alive = bool(holders)
-        if alive == self.simulator_alive.is_set():
-            return
-        if alive:
-            self.simulator_alive.set()
-        else:
-            self.simulator_alive.clear()
-        self.inbox.put("simulator", alive)
+        if alive != self.simulator_alive.is_set():
+            (self.simulator_alive.set if alive else self.simulator_alive.clear)()
+            self.inbox.put("simulator", alive)
 
     def status_counters(self) -> dict[str, int]:
         core = self.core
@@ -419,9 +416,15 @@ class LocalPlannerService(PlanAsking):
             self.cmd_pub.publish(outputs.command)
             self.latency.sent(outputs.command.tick, outputs.command.v_mps, outputs.command.w_rps)
             self.stats["ticks_answered"] += 1
+        self._publish_plan_and_status(outputs)
+
+    def _publish_plan_and_status(self, outputs: TickOutputs) -> None:
+        """The chosen trajectory on its key and, in a realtime fleet, its tile's (encoded
+        once), then the status."""
         if outputs.local_plan is not None:
-            self.plan_pub.publish(outputs.local_plan)
-            self.peer_links.announce(outputs.local_plan)
+            payload = encode(outputs.local_plan)
+            self.plan_pub.publish(outputs.local_plan, payload)
+            self.peer_links.announce(outputs.local_plan, payload)
         if outputs.status is not None:
             self.nav_pub.publish(outputs.status)
 
@@ -431,11 +434,7 @@ class LocalPlannerService(PlanAsking):
         assert outputs is not None and outputs.command is not None
         self.stats["ticks_answered_again"] += 1
         self.cmd_pub.publish(outputs.command)
-        if outputs.local_plan is not None:
-            self.plan_pub.publish(outputs.local_plan)
-            self.peer_links.announce(outputs.local_plan)
-        if outputs.status is not None:
-            self.nav_pub.publish(outputs.status)
+        self._publish_plan_and_status(outputs)
 
     def close(self) -> None:
         for holders in (self.simulator, self.map_servers, self.planners):

@@ -340,6 +340,29 @@ def _fields(msg: Odometry) -> dict[str, object]:
     return {name: getattr(msg, name) for name in msg.__struct_fields__}
 
 
+def test_one_message_encoded_once_goes_out_on_two_keys_as_itself(hub: LocalHub) -> None:
+    topics = hub.bus.topics
+    received: queue.Queue[tuple[str, Odometry]] = queue.Queue()
+    keys = (topics.odom, f"{topics.odom}/again")
+    with (
+        open_session(hub.bus.client_options()) as sender,
+        open_session(hub.bus.client_options()) as listener,
+        TypedSubscriber(listener, keys[1], Odometry, lambda m: received.put(("again", m))),
+        TypedSubscriber(listener, keys[0], Odometry, lambda m: received.put(("odom", m))),
+        declare_alive(listener, topics, "twice-listener"),
+    ):
+        wait_for_services(sender, topics, ["twice-listener"], WAIT_S)
+        first, second = (Publisher(sender, key, Odometry) for key in keys)
+        payload = encode(ODOM)
+        first.publish(ODOM, payload)
+        second.publish(ODOM, payload)
+        arrived = sorted(received.get(timeout=WAIT_S) for _ in keys)
+        assert arrived == [("again", ODOM), ("odom", ODOM)]
+        with pytest.raises(TypeError, match="carries Odometry"):
+            first.publish(Time(sec=0, nsec=0), payload)  # type: ignore[arg-type]
+    assert (first.published, second.published) == (1, 1)
+
+
 def test_publisher_refuses_wrong_types_and_invalid_messages_without_counting(
     hub: LocalHub,
 ) -> None:
