@@ -43,6 +43,7 @@ import numpy as np
 from common.grid import OccupancyGrid
 from common.obstacles import MovingObstacleEstimate
 from common.robot import Pose, RobotLimits
+from services.local_planner import peer_rows
 from services.local_planner.braking_plans import BrakingPlans
 from services.local_planner.config import DWAConfig, PlannerConfig, as_planner_config
 from services.local_planner.critics import (
@@ -326,6 +327,7 @@ def warm_up() -> None:
     pose = Pose(0.5, 0.5, 0.0, 0.2, 0.0)
     planner.compute_velocity_command(pose, grid, moving, (3.5, 0.5), np.array([[3.5, 0.5]]))
     ramp_step(0.2, 0.5, 0.05, 0.05)  # a fallback's first command calls it from Python
+    peer_rows.warm_up()  # a fleet's predictions
 
 
 __all__ = [
