@@ -177,6 +177,21 @@ def step_clearance_m(
     return best
 
 
+@njit(cache=True, inline="always")
+def held_arc_step(
+    v_mps: float, w_rps: float, theta0_rad: float, step_s: float
+) -> tuple[float, float, float, float, float]:
+    """One step of a held (v, w) as the rollout moves it: (chord, ux, uy, cos, sin of the
+    turn); pose k+1 = pose k + chord·(ux, uy), then (ux, uy) turns.  Both kernels use it,
+    so a held sample's poses in the contact kernel are the rollout's to the bit."""
+    turn = w_rps * step_s
+    chord = v_mps * step_s
+    if abs(w_rps) >= STRAIGHT_YAW_RATE_RPS:
+        chord *= math.sin(0.5 * turn) / (0.5 * turn)
+    return (chord, math.cos(theta0_rad + 0.5 * turn), math.sin(theta0_rad + 0.5 * turn),
+            math.cos(turn), math.sin(turn))  # fmt: skip
+
+
 @njit(cache=True)
 def rollout_kernel(
     x0_m: float,
@@ -211,15 +226,8 @@ def rollout_kernel(
     start, index = rows_by_step(moving, step_s, n_steps)
     for i in range(n):
         v = v_mps[i]
-        w = w_rps[i]
-        turn = w * step_s
-        chord = v * step_s
-        if abs(w) >= STRAIGHT_YAW_RATE_RPS:
-            chord *= math.sin(0.5 * turn) / (0.5 * turn)
-        ux = math.cos(theta0_rad + 0.5 * turn)
-        uy = math.sin(theta0_rad + 0.5 * turn)
-        rot_c = math.cos(turn)
-        rot_s = math.sin(turn)
+        turn = w_rps[i] * step_s
+        chord, ux, uy, rot_c, rot_s = held_arc_step(v, w_rps[i], theta0_rad, step_s)
         x = x0_m
         y = y0_m
         lowest = horizon_m
@@ -322,13 +330,7 @@ def contact_time_kernel(
         # A held sample moves by the rollout kernel's own recurrence, so its poses are the
         # rollout's to the bit and a caller may vouch for their static clearance.
         held_turn = w * step_s
-        held_chord = v * step_s
-        if abs(w) >= STRAIGHT_YAW_RATE_RPS:
-            held_chord *= math.sin(0.5 * held_turn) / (0.5 * held_turn)
-        ux = math.cos(theta0_rad + 0.5 * held_turn)
-        uy = math.sin(theta0_rad + 0.5 * held_turn)
-        rot_c = math.cos(held_turn)
-        rot_s = math.sin(held_turn)
+        held_chord, ux, uy, rot_c, rot_s = held_arc_step(v, w, theta0_rad, step_s)
         for k in range(1, total_steps + 1):
             if not ramp and k <= hold_steps:
                 x += held_chord * ux
