@@ -197,7 +197,8 @@ def test_antnav_up_secure_runs_the_whole_mission_and_records_every_topic(tmp_pat
     keys = [topics.map, topics.clock, topics.global_path, topics.odom, topics.sensed,
             topics.cmd_vel, topics.local_plan, topics.nav_status, topics.ground_truth,
             *map(topics.status, SERVICE_NAMES)]  # fmt: skip
-    assert all(counts.get(key, 0) > 0 for key in keys), counts
+    missing = [key for key in keys if counts.get(key, 0) == 0]
+    assert not missing, (missing, counts)
     assert counts[topics.outcome] == 1 and counts[topics.map] == 1
 
 
