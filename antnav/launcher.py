@@ -159,7 +159,15 @@ class Deployment:
 
     def start_all(self) -> None:
         for service in self.services.values():
+            if service.process is None:  # not started yet (see start_first)
+                service.start()
+
+    def start_first(self, name: str) -> bool:
+        """Start ``name`` alone (if deployed), before :meth:`start_all` starts the rest."""
+        service = self.services.get(name)
+        if service is not None:
             service.start()
+        return service is not None
 
     def crashed(self) -> list[ServiceProcess]:
         """Services that exited although nobody asked them to."""

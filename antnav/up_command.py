@@ -249,6 +249,10 @@ def run(args: argparse.Namespace) -> int:
         if fleet is not None:
             stack.callback(fleet.close)
         try:
+            # The recorder subscribes before anything is published, so it misses nothing
+            # once-only (the first global path came before a slow recorder did).
+            if deployment.start_first("recorder"):
+                wait_ready(hub.session, topics, ["recorder"], deployment, recording, args.quiet)
             deployment.start_all()
             wait_ready(hub.session, topics, names, deployment, recording, args.quiet)
             if fleet is not None:

@@ -34,6 +34,25 @@ def test_a_restarted_service_gets_its_restart_arguments_and_a_first_start_does_n
     assert recorder.restarts == 1
 
 
+def test_the_recorder_starts_first_and_the_rest_start_once_each(tmp_path: Path) -> None:
+    """antnav up starts the recorder alone and waits for it, so the recording has every
+    once-only message (a slow recorder missed the first global path); then the rest."""
+    deployment = Deployment.build(
+        ["--namespace", "n"], {"recorder": [], "map_server": [], "simulator": []}, tmp_path
+    )
+    for service in deployment.services.values():
+        service.argv = [sys.executable, "-c", f"print({service.name!r})"]
+    assert deployment.start_first("recorder")
+    assert [s.name for s in deployment.services.values() if s.process] == ["recorder"]
+    recorder_process = deployment.services["recorder"].process
+    deployment.start_all()
+    assert deployment.services["recorder"].process is recorder_process  # not a second one
+    for service in deployment.services.values():
+        assert service.process is not None and service.process.wait(timeout=30) == 0
+        assert service.log_path.read_text().split() == [service.name]
+    assert not Deployment.build([], {"map_server": []}, tmp_path).start_first("recorder")
+
+
 def test_the_recorder_keeps_an_existing_file_and_takes_the_first_free_number(
     tmp_path: Path,
 ) -> None:
