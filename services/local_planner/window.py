@@ -92,7 +92,7 @@ def _axis_samples(lo: float, hi: float, count: int, extras: tuple[float, ...]) -
     """``count`` evenly spaced values from lo to hi (both ends included) plus ``extras`` inside,
     ascending.  Plain floats: a few dozen values, cheaper than numpy's calls on them."""
     if hi > lo:
-        spacing = (hi - lo) / (count - 1)
+        spacing = (hi - lo) / (count - 1) if count > 1 else 0.0  # one value: hi
         values = [lo + spacing * i for i in range(count - 1)]
         values.append(hi)
     else:

@@ -47,6 +47,7 @@ from common.bus import (
     unique_namespace,
     wait_for_services,
 )
+from common.bus import publisher as publisher_module
 from common.messages import MessageError, Odometry, Time, encode
 from common.topics import Topics
 from tests.proc_sockets import LISTEN, LOOPBACK_HEX, inet_sockets
@@ -340,7 +341,9 @@ def _fields(msg: Odometry) -> dict[str, object]:
     return {name: getattr(msg, name) for name in msg.__struct_fields__}
 
 
-def test_one_message_encoded_once_goes_out_on_two_keys_as_itself(hub: LocalHub) -> None:
+def test_one_message_encoded_once_goes_out_on_two_keys_as_itself(
+    hub: LocalHub, monkeypatch: pytest.MonkeyPatch
+) -> None:
     topics = hub.bus.topics
     received: queue.Queue[tuple[str, Odometry]] = queue.Queue()
     keys = (topics.odom, f"{topics.odom}/again")
@@ -354,8 +357,11 @@ def test_one_message_encoded_once_goes_out_on_two_keys_as_itself(hub: LocalHub) 
         wait_for_services(sender, topics, ["twice-listener"], WAIT_S)
         first, second = (Publisher(sender, key, Odometry) for key in keys)
         payload = encode(ODOM)
+        encoded: list[object] = []
+        monkeypatch.setattr(publisher_module, "encode", lambda m: encoded.append(m) or b"")
         first.publish(ODOM, payload)
         second.publish(ODOM, payload)
+        assert encoded == []  # the payload given is what goes out, not encoded again
         arrived = sorted(received.get(timeout=WAIT_S) for _ in keys)
         assert arrived == [("again", ODOM), ("odom", ODOM)]
         with pytest.raises(TypeError, match="carries Odometry"):
