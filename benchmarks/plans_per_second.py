@@ -58,9 +58,11 @@ PLAN_TIMEOUT_S = 10.0
 """One attempt's wait (the local planner's default ``--plan-timeout-s``)."""
 WARM_UP_PLANS = 10
 STAGGER_S = 0.01
-"""Client k asks its first plan k × 10 ms after the row starts: 16 first queries in the same
-millisecond lost most of them on the way (plan queries are droppable, express, 0.2 ms of
-wait: common/qos.py), each costing a 10 s timeout, with one replica as with two."""
+"""Client k asks its first plan k × 10 ms after the row starts.  When it was added, 16 first
+queries in the same millisecond lost most of them on the way (plan queries are droppable,
+express, 0.2 ms of wait: common/qos.py), each costing a 10 s timeout.  On 2026-12-24, with
+``STAGGER_S = 0`` (a test suite running beside), 16 clients / 1 replica and 32 clients /
+2 replicas lost none; the stagger stays so that rows compare with the earlier ones."""
 
 
 @dataclass

@@ -5,7 +5,7 @@ Every antnav key belongs to one of three traffic classes (:data:`TOPIC_CLASSES`)
 ============  =========================================  ==========  ================  =======
 class         keys                                       congestion  priority          express
 ============  =========================================  ==========  ================  =======
-control       odom, cmd_vel, sensed, clock, nav_status,  drop        real_time         yes
+control       odom, cmd_vel, sensed, clock, nav_status,  drop        real_time         no
               goal, goal/cancel, plan queries (their           (plan: interactive_high)
               replies follow)
 state         map, map/updates, global_path, outcome     drop        data_high         no
@@ -33,8 +33,10 @@ What a drop costs, by class, and who makes up for it:
   the local planner answers a repeated tick with the answer it gave (no second
   step); in realtime the next tick supersedes a lost one and the base's 0.5 s
   command timeout brakes the robot.  ``real_time`` priority puts control ahead
-  of every other queue on a shared link, and ``express`` sends it without
-  waiting for a batch.
+  of every other queue on a shared link.  It is batched, not ``express``: with
+  ``express`` each message took a batch of its own and a tick's burst of four
+  overran the link's two-batch queue within the wait.  Plan and map queries are
+  ``express`` (:data:`QUERY_QOS`; a query is one message, its reply another).
 - state: the map is latched (a queryable answers the newest map, and services
   ask for it on start); a global path is a query's reply; an outcome is also
   kept by its publisher until it stops.

@@ -1,4 +1,10 @@
-"""What the local planner's Zenoh callbacks hand to its main thread, in arrival order."""
+"""What the local planner's Zenoh callbacks hand to its main thread, in arrival order.
+
+Sensor readings wait apart from the events: the main thread asks for a tick's reading
+only while it handles that tick's odometry (:meth:`Inbox.take_sensed`), so a reading that
+comes wakes only such a wait, not the main loop waiting for its next event (a reading
+comes right before each odometry: in a 32-robot realtime fleet on 2 cores every needless
+wake-up is a thread switch on a saturated machine)."""
 
 from __future__ import annotations
 
@@ -27,7 +33,11 @@ class Inbox:
 
     def __init__(self) -> None:
         self._events: deque[Event] = deque()
-        self._changed = threading.Condition()
+        lock = threading.RLock()  # what threading.Condition() takes by default
+        self._changed = threading.Condition(lock)
+        """Notified when an event is queued."""
+        self._sensed_came = threading.Condition(lock)
+        """Notified when a sensor reading is kept."""
         self._sensed: dict[int, SensedObstaclesMsg] = {}
         self._goal_slot: Event | None = None
         self.goals_replaced = 0
@@ -59,7 +69,7 @@ class Inbox:
             self._sensed[msg.tick] = msg
             if len(self._sensed) > SENSED_KEPT:
                 del self._sensed[min(self._sensed)]
-            self._changed.notify_all()
+            self._sensed_came.notify_all()
 
     def get(self, timeout_s: float) -> Event | None:
         with self._changed:
@@ -89,8 +99,8 @@ class Inbox:
 
     def take_sensed(self, tick: int, timeout_s: float) -> SensedObstaclesMsg | None:
         """The reading of ``tick``, waiting up to ``timeout_s`` for it; older ones are dropped."""
-        with self._changed:
-            self._changed.wait_for(lambda: tick in self._sensed, timeout=timeout_s)
+        with self._sensed_came:
+            self._sensed_came.wait_for(lambda: tick in self._sensed, timeout=timeout_s)
             msg = self._sensed.pop(tick, None)
             for old in [t for t in self._sensed if t < tick]:
                 del self._sensed[old]
