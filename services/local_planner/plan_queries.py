@@ -24,10 +24,13 @@ from services.local_planner.plan_requests import PERMANENT_PLAN_ERRORS, PlanRepl
 
 log = logging.getLogger("antnav.local_planner")
 
+ZENOH_TIMEOUT = b"Timeout"
+"""The payload of the error reply Zenoh gives a query whose time ran out."""
 REPLIER_GRACE_S = 1.0
 """How long after it came an answer from a session whose token is not known yet may
-still count, once it is (a CPU-saturated 32-robot fleet lost a robot's first plan, 10 s,
-to a reply that overtook the global planner's token)."""
+still count, once it is (a token and a reply travel apart).  Added for the first plans
+a CPU-saturated 32-robot fleet lost with "not the global planner"; those were Zenoh's own
+timeouts (see :func:`trusted_replies`), but a reply can overtake its replier's token."""
 
 
 def trusted_replies(
@@ -40,10 +43,16 @@ def trusted_replies(
     A reply whose replier's token is not known yet is set aside, not waited for (a
     stranger's answer must not hold back the real one), and given once the replies
     ended if its token came within :data:`REPLIER_GRACE_S` of its arrival; else
-    ``refused()``.
+    ``refused()``.  Zenoh's own end of a query whose time ran out — an error reply
+    ``Timeout`` from the asking session (no replier) or from the router on the way (the
+    hub's id) — is nobody's answer: skipped, not refused.  (It was taken for a
+    stranger's: a 32-robot fleet's burst of first plans outlasted the 10 s timeout and
+    the log blamed "a session that is not the global planner".)
     """
     waiting: list[tuple[float, zenoh.Reply]] = []
     for reply in replies:
+        if _timed_out(reply):
+            continue
         if holders is None or holders.replied(reply):
             yield reply
         else:
@@ -54,6 +63,12 @@ def trusted_replies(
             yield reply
         else:
             refused()
+
+
+def _timed_out(reply: zenoh.Reply) -> bool:
+    """Whether ``reply`` is Zenoh's "Timeout" error (a global planner's errors are
+    PlanError JSON, never this)."""
+    return reply.err is not None and reply.err.payload.to_bytes() == ZENOH_TIMEOUT
 
 
 def query_plan(

@@ -1,11 +1,11 @@
 """A plan answer that overtakes its replier's liveliness token still counts
 (services/local_planner/plan_queries.py, ``REPLIER_GRACE_S``).
 
-In a CPU-saturated 32-robot realtime fleet a local planner logged "ignored an answer to
-plan r04:m0:p0 from a session that is not the global planner" and lost its first plan
-(10 s) to that race.  Here a real session answers ``{ns}/plan`` and declares the global
-planner's token only after it has answered; a session that never holds it is still
-refused.
+Here a real session answers ``{ns}/plan`` and declares the global planner's token only
+after it has answered; a session that never holds it is still refused; and a query whose
+time runs out (Zenoh's own "Timeout" reply, from the hub here) is no answer and no
+stranger's either: a CPU-saturated 32-robot fleet logged its timed-out first plans as
+"ignored an answer to plan r04:m0:p0 from a session that is not the global planner".
 """
 
 from __future__ import annotations
@@ -132,3 +132,52 @@ def _answers(session: zenoh.Session, topics: Topics, request: PlanRequest) -> li
         consolidation=zenoh.ConsolidationMode.NONE,
     )
     return [reply for reply in replies if reply.ok is not None]
+
+
+def test_a_query_whose_time_runs_out_is_no_answer_and_no_strangers(
+    caplog: pytest.LogCaptureFixture,
+) -> None:
+    """The global planner holds the query past the timeout (a fleet's burst of first
+    plans): None, at the timeout, and nothing refused as a stranger's."""
+    timeout_s = 0.5
+    with open_local_hub(namespace=unique_namespace("replier-timeout")) as hub:
+        topics = Topics(hub.bus.namespace)
+        asker = open_unwatched_session(hub.bus.client_options())
+        planner = open_unwatched_session(hub.bus.client_options())
+        planners = TokenHolders(asker, topics, "global_planner")
+        presence = declare_alive(planner, topics, "global_planner")
+        asked = threading.Event()
+        held: list[zenoh.Query] = []  # kept open, never answered, until the end
+
+        def on_query(query: zenoh.Query) -> None:
+            held.append(query)
+            asked.set()
+
+        queryable = planner.declare_queryable(topics.plan, on_query, complete=False)
+        try:
+            assert planners.wait(WAIT_S)
+            request = PlanRequest(request_id=REAL, algorithm="astar", start=(0, 0),
+                                  goal=(0, 1))  # fmt: skip
+            deadline = time.monotonic() + WAIT_S
+            while not asked.is_set() and time.monotonic() < deadline:  # until routed
+                list(asker.get(topics.plan, payload=encode(request), timeout=timeout_s))
+            assert asked.is_set(), "the query never reached the planner"
+            refused: list[str] = []
+            replies = asker.get(topics.plan, payload=encode(request), timeout=timeout_s)
+            taken = list(
+                plan_queries.trusted_replies(replies, planners, lambda: refused.append("x"))
+            )
+            with caplog.at_level("WARNING", logger="antnav.local_planner"):
+                reply = query_plan(asker, topics, request, timeout_s=timeout_s,
+                                   planners=planners)  # fmt: skip
+        finally:
+            queryable.undeclare()
+            for query in held:
+                query.drop()
+            presence.undeclare()
+            planners.undeclare()
+            for session in (planner, asker):
+                session.close()
+    assert reply is None
+    assert taken == [] and refused == []
+    assert not [r for r in caplog.records if "not the global planner" in r.getMessage()]
