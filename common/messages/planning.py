@@ -27,7 +27,9 @@ class PlanRequest(msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_on
     ``iterations`` / ``ants`` override the algorithm's ACO defaults; the
     planner checks their range (``bad_parameter``).  ``extra_blocked`` are
     cells to treat as blocked on top of the map, e.g. the cells the local
-    planner sensed when it asks for a replan.
+    planner sensed when it asks for a replan.  ``timeout_s``: how long the asker
+    waits for the answer (0: not said); a query that waited that long for a
+    planning worker is dropped unplanned (its asker has stopped listening).
     """
 
     SCHEMA: ClassVar[str] = "antnav.PlanRequest"
@@ -42,6 +44,7 @@ class PlanRequest(msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_on
     ants: Int32 | None = None
     allow_corner_cutting: bool = False
     extra_blocked: CellList = []
+    timeout_s: NonNegative = 0.0
 
 
 class PlanResultMsg(msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_only=True):

@@ -96,16 +96,26 @@ class PlannerServer:
 
     def answer(self, payload: bytes | None) -> PlanResultMsg | PlanError:
         """The reply to one query payload; never raises."""
-        return self.answer_with_path(payload)[0]
+        answer = self.answer_with_path(payload)[0]
+        assert answer is not None  # a query that waited no time has not expired
+        return answer
 
     def answer_with_path(
-        self, payload: bytes | None
-    ) -> tuple[PlanResultMsg | PlanError, GlobalPath | None]:
-        """The reply to one query payload and, for a plan, the GlobalPath to publish."""
+        self, payload: bytes | None, waited_s: float = 0.0
+    ) -> tuple[PlanResultMsg | PlanError | None, GlobalPath | None]:
+        """The reply to one query payload and, for a plan, the GlobalPath to publish; no
+        reply (None) for a request that waited ``waited_s`` ≥ its ``timeout_s`` (counted
+        ``queries_expired``: a fleet's burst of first plans outlasting the askers' 10 s
+        was planned for nobody while their next attempts queued behind it)."""
         request_id = ""
         try:
             request = self._decode(payload)
             request_id = request.request_id
+            if 0.0 < request.timeout_s <= waited_s:
+                self._count("queries_expired")
+                log.info("plan %s waited %.1f s for a worker, over its %g s: dropped",
+                         request_id, waited_s, request.timeout_s)  # fmt: skip
+                return None, None
             result, path = self._plan(request)
         except RequestError as failure:
             if failure.code == "bad_request" and payload is not None and not request_id:
@@ -220,13 +230,16 @@ class PlannerServer:
 
     # -- the Zenoh side ------------------------------------------------------------
 
-    def handle_query(self, query: zenoh.Query) -> None:
-        """The queryable callback: reply (or reply_err), then publish the GlobalPath."""
+    def handle_query(self, query: zenoh.Query, waited_s: float = 0.0) -> None:
+        """A worker's call (``waited_s`` in the queue): reply (or reply_err), then publish
+        the GlobalPath; an expired query ends with no reply."""
         try:
             with query:
                 payload = query.payload
                 data = None if payload is None else payload.to_bytes()
-                answer, path = self.answer_with_path(data)
+                answer, path = self.answer_with_path(data, waited_s)
+                if answer is None:
+                    return
                 if isinstance(answer, PlanResultMsg):
                     query.reply(self.topics.plan, encode(answer), encoding=RESULT_ENCODING)
                 else:

@@ -7,7 +7,9 @@ pool of ``workers`` threads (default: one per CPU): the ACO and A* kernels are
 compiled with ``nogil=True``, so plans of several robots run on several cores at once.
 At most ``max_queued`` queries wait; a query beyond that is not answered (counted as
 ``queries_dropped``: its client times out and asks again, as after any lost reply).
-``queue_depth`` and ``in_flight`` go into the service's status.
+``queue_depth`` and ``in_flight`` go into the service's status.  ``answer`` is called
+with the query and how long it waited for its worker (a query its asker has given up on
+is not worth planning: :meth:`PlannerServer.handle_query`).
 """
 
 from __future__ import annotations
@@ -15,6 +17,7 @@ from __future__ import annotations
 import logging
 import os
 import threading
+import time
 from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
 
@@ -31,7 +34,7 @@ class PlanWorkers:
 
     def __init__(
         self,
-        answer: Callable[[zenoh.Query], None],
+        answer: Callable[[zenoh.Query, float], None],
         workers: int | None = None,
         max_queued: int = MAX_QUEUED,
     ) -> None:
@@ -54,17 +57,17 @@ class PlanWorkers:
             self.queued += 1
             self.peak_queued = max(self.peak_queued, self.queued)
         try:
-            self._pool.submit(self._run, query)
+            self._pool.submit(self._run, query, time.monotonic())
         except RuntimeError:  # shut down: the query ends unanswered
             with self._lock:
                 self.queued -= 1
 
-    def _run(self, query: zenoh.Query) -> None:
+    def _run(self, query: zenoh.Query, submitted_s: float) -> None:
         with self._lock:
             self.queued -= 1
             self.in_flight += 1
         try:
-            self._answer(query)
+            self._answer(query, time.monotonic() - submitted_s)
         finally:
             with self._lock:
                 self.in_flight -= 1

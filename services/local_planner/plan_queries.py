@@ -6,6 +6,7 @@ import logging
 import time
 from collections.abc import Callable, Iterable, Iterator
 
+import msgspec
 import zenoh
 
 from common.bus import TokenHolders
@@ -84,7 +85,11 @@ def query_plan(
     of them: several replicas may hold it).  Every replica is asked (``ALL``; each answers
     only its share, :mod:`services.global_planner.replicas`) and replies come as they arrive
     (no consolidation), so the first one is taken without waiting for the other replicas.
+    The request says ``timeout_s`` (unless it already does): a global planner whose
+    workers reach it only after that drops it unplanned.
     """
+    if request.timeout_s == 0.0:  # say how long this query is listened to
+        request = msgspec.structs.replace(request, timeout_s=timeout_s)
     replies = session.get(
         topics.plan,
         payload=encode(request),

@@ -149,8 +149,12 @@ def test_a_query_whose_time_runs_out_is_no_answer_and_no_strangers(
         asked = threading.Event()
         held: list[zenoh.Query] = []  # kept open, never answered, until the end
 
+        payloads: list[bytes] = []
+
         def on_query(query: zenoh.Query) -> None:
             held.append(query)
+            if query.payload is not None:
+                payloads.append(query.payload.to_bytes())
             asked.set()
 
         queryable = planner.declare_queryable(topics.plan, on_query, complete=False)
@@ -180,4 +184,6 @@ def test_a_query_whose_time_runs_out_is_no_answer_and_no_strangers(
                 session.close()
     assert reply is None
     assert taken == [] and refused == []
+    # the planner is told how long the asker listens
+    assert decode(payloads[-1], PlanRequest).timeout_s == timeout_s
     assert not [r for r in caplog.records if "not the global planner" in r.getMessage()]

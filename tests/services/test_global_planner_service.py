@@ -346,6 +346,54 @@ def test_no_map_yet_is_no_map() -> None:
     assert (answer.code, answer.request_id) == ("no_map", "early")
 
 
+@pytest.mark.parametrize(
+    ("timeout_s", "waited_s", "planned"),
+    [(1.0, 2.0, False), (1.0, 1.0, False), (1.0, 0.5, True), (0.0, 100.0, True)],
+)
+def test_a_request_that_waited_its_askers_whole_timeout_is_dropped_unplanned(
+    timeout_s: float, waited_s: float, planned: bool
+) -> None:
+    """``timeout_s`` 0 is "not said": always answered (here: no_map, which it has not)."""
+    server = PlannerServer(MapHolder(), Topics())
+    payload = encode(request("late", timeout_s=timeout_s))
+    answer, path = server.answer_with_path(payload, waited_s)
+    assert path is None
+    if planned:
+        assert isinstance(answer, PlanError) and answer.code == "no_map"
+        assert server.status_counters().get("queries_expired", 0) == 0
+    else:
+        assert answer is None
+        assert server.status_counters()["queries_expired"] == 1
+
+
+def test_the_workers_tell_each_query_how_long_it_waited_for_a_worker() -> None:
+    from services.global_planner.workers import PlanWorkers
+
+    hold_s = 0.3
+    release = threading.Event()
+    waits: dict[str, float] = {}
+    done = threading.Event()
+
+    def answer(query: object, waited_s: float) -> None:
+        waits[str(query)] = waited_s
+        if query == "first":
+            release.wait(30.0)
+        else:
+            done.set()
+
+    workers = PlanWorkers(answer, workers=1)
+    try:
+        workers.submit("first")  # type: ignore[arg-type]
+        workers.submit("second")  # type: ignore[arg-type]
+        time.sleep(hold_s)
+        release.set()
+        assert done.wait(30.0)
+    finally:
+        workers.shutdown()
+    assert waits["first"] >= 0.0
+    assert waits["second"] >= hold_s * 0.9  # queued behind the first for at least that
+
+
 def test_map_holder_applies_updates_in_order_and_asks_again_after_a_gap() -> None:
     grid = OccupancyGrid(np.zeros((3, 4), dtype=bool))
     holder = MapHolder()
