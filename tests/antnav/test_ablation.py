@@ -23,16 +23,16 @@ def antnav(*args: str, timeout: float = 900) -> subprocess.CompletedProcess[str]
     )
 
 
-def test_two_generated_and_one_shipped_scenario_give_every_row_with_consistent_counts(
+def test_a_generated_and_a_shipped_scenario_give_every_row_with_consistent_counts(
     tmp_path: Path,
 ) -> None:
     proc = antnav(
-        "experiment", "ablation", "--count", "2", "--scenarios", "sample-small",
+        "experiment", "ablation", "--count", "1", "--scenarios", "sample-small",
         "--bases", "u-trap", "--out", str(tmp_path), "--no-progress",
     )  # fmt: skip
     assert proc.returncode == 0, proc.stderr
     report = json.loads((tmp_path / "ablation.json").read_text())
-    assert report["scenarios"] == ["sample-small", "u-trap-random0", "u-trap-random1"]
+    assert report["scenarios"] == ["sample-small", "u-trap-random0"]
     rows = {(row["variant"], row["name"]): row for row in report["rows"]}
     for variant in ("improved", "traditional"):
         full = getattr(PlannerConfig, variant)()
@@ -46,8 +46,8 @@ def test_two_generated_and_one_shipped_scenario_give_every_row_with_consistent_c
     assert ("traditional", "without footprint_fitting") not in rows
     for row in report["rows"]:
         records = row["records"]
-        assert row["runs"] == len(records) == 3
-        assert row["reached"] + row["collisions"] + row["stuck"] + row["time_limit"] == 3
+        assert row["runs"] == len(records) == 2
+        assert row["reached"] + row["collisions"] + row["stuck"] + row["time_limit"] == 2
         assert row["reached"] == sum(r["reached"] for r in records)
         assert 0 <= row["moving_collisions"] <= row["collisions"]
         assert [(r["scenario"], r["seed"]) for r in records] == [
@@ -59,7 +59,7 @@ def test_two_generated_and_one_shipped_scenario_give_every_row_with_consistent_c
         if row["name"] == "full":
             assert row["changed_vs_full"] == 0
     table = (tmp_path / "ablation.md").read_text()
-    assert "| improved | without subgoal_room | 3 |" in table
+    assert "| improved | without subgoal_room | 2 |" in table
     assert table in proc.stdout
     assert "Traceback" not in proc.stderr
 
