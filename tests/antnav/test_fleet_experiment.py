@@ -94,11 +94,16 @@ stalled behind r01 parked at its goal until the detour round robots at rest; the
 lasted a minute: tests/local_planner/test_parked_robot.py keeps that case.)"""
 
 
+OPEN_ROOM = "\n".join(["." * 9] * 5) + "\n"
+"""9 × 5 free cells: both robots of its fleet 0 arrive in 12.8 s (lockstep), the realtime
+test's two fleets about 12 s sooner than on :data:`SMALL_ROOM`."""
+
+
 def test_realtime_fleets_are_deployed_and_add_their_pacing_and_cpu(tmp_path: Path) -> None:
     """``--clock realtime``: each fleet as ``antnav up --realtime`` (its own processes and
     recording), the table gaining the cmd_vel interval and CPU columns."""
     room = tmp_path / "room.txt"
-    room.write_text(SMALL_ROOM)
+    room.write_text(OPEN_ROOM)
     out = tmp_path / "out"
     proc = antnav(
         "experiment", "fleet", "--robots", "2", "--seeds", "1", "--map", str(room),
