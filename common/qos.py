@@ -35,7 +35,7 @@ What a drop costs, by class, and who makes up for it:
   command timeout brakes the robot.  ``real_time`` priority puts control ahead
   of every other queue on a shared link.  It is batched, not ``express``: with
   ``express`` each message took a batch of its own and a tick's burst of four
-  overran the link's two-batch queue within the wait.  Plan and map queries are
+  overran the link's two-batch queue within the wait.  Plan queries are
   ``express`` (:data:`QUERY_QOS`; a query is one message, its reply another).
 - state: the map is latched (a queryable answers the newest map, and services
   ask for it on start); a global path is a query's reply; an outcome is also

@@ -106,7 +106,8 @@ class PlannerServer:
         """The reply to one query payload and, for a plan, the GlobalPath to publish; no
         reply (None) for a request that waited ``waited_s`` ≥ its ``timeout_s`` (counted
         ``queries_expired``: a fleet's burst of first plans outlasting the askers' 10 s
-        was planned for nobody while their next attempts queued behind it)."""
+        was planned for nobody while their next attempts queued behind it).  One reached
+        just before its timeout is still planned, and may answer nobody."""
         request_id = ""
         try:
             request = self._decode(payload)

@@ -46,7 +46,8 @@ def trusted_replies(
     ended if its token came within :data:`REPLIER_GRACE_S` of its arrival; else
     ``refused()``.  Zenoh's own end of a query whose time ran out — an error reply
     ``Timeout`` from the asking session (no replier) or from the router on the way (the
-    hub's id) — is nobody's answer: skipped, not refused.  (It was taken for a
+    hub's id) — is nobody's answer: skipped, not refused (so is a stranger's error reply
+    ``Timeout``: no answer either, only not counted).  (It was taken for a
     stranger's: a 32-robot fleet's burst of first plans outlasted the 10 s timeout and
     the log blamed "a session that is not the global planner".)
     """

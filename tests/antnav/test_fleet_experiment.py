@@ -80,23 +80,10 @@ def test_one_and_two_robots_on_the_warehouse_in_both_modes(tmp_path: Path) -> No
     assert (out / "fleet.png").read_bytes().startswith(PNG_SIGNATURE)
 
 
-SMALL_ROOM = """\
-...............
-...............
-...............
-.....####......
-...............
-...............
-...............
-"""
-"""Both robots of its fleet 0 arrive in 18.5 s.  (On a 14-cell-wide room fleet 0's r00
-stalled behind r01 parked at its goal until the detour round robots at rest; the run
-lasted a minute: tests/local_planner/test_parked_robot.py keeps that case.)"""
-
-
 OPEN_ROOM = "\n".join(["." * 9] * 5) + "\n"
-"""9 × 5 free cells: both robots of its fleet 0 arrive in 12.8 s (lockstep), the realtime
-test's two fleets about 12 s sooner than on :data:`SMALL_ROOM`."""
+"""9 × 5 free cells: both robots of its fleet 0 arrive in 12.8 s (lockstep; 18.5 s on the
+15 × 7 room with a 4-cell wall this test used before, so its two realtime fleets end
+about 12 s sooner)."""
 
 
 def test_realtime_fleets_are_deployed_and_add_their_pacing_and_cpu(tmp_path: Path) -> None:

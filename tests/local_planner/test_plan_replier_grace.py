@@ -184,6 +184,6 @@ def test_a_query_whose_time_runs_out_is_no_answer_and_no_strangers(
                 session.close()
     assert reply is None
     assert taken == [] and refused == []
-    # the planner is told how long the asker listens
-    assert decode(payloads[-1], PlanRequest).timeout_s == timeout_s
+    # the planner is told how long the asker listens (the routing loop's asks say nothing)
+    assert timeout_s in [decode(payload, PlanRequest).timeout_s for payload in payloads]
     assert not [r for r in caplog.records if "not the global planner" in r.getMessage()]
