@@ -27,7 +27,6 @@ def _put_legs(
     times_s: np.ndarray,
     xs: np.ndarray,
     ys: np.ndarray,
-    size_m: float,
     hold_last: bool,
 ) -> int:
     """The rows of the polyline (``xs``, ``ys``) passed at ``times_s`` from row ``at``
@@ -104,7 +103,7 @@ def announced_rows_kernel(
             break
     if first < 0:  # the whole announcement is past: where it ended, at rest
         end = _put_legs(rows, 0, np.zeros(1), poses[n - 1 :, 0].copy(),
-                        poses[n - 1 :, 1].copy(), size_m, True)  # fmt: skip
+                        poses[n - 1 :, 1].copy(), True)  # fmt: skip
     else:
         m = n - first + 1
         route_t, route_x, route_y = np.empty(m), np.empty(m), np.empty(m)
@@ -118,10 +117,10 @@ def announced_rows_kernel(
             route_t[k] = times[first + k - 1]
             route_x[k] = poses[first + k - 1, 0]
             route_y[k] = poses[first + k - 1, 1]
-        end = _put_legs(rows, 0, route_t, route_x, route_y, size_m, False)
+        end = _put_legs(rows, 0, route_t, route_x, route_y, False)
         speed = math.hypot(route_x[1] - route_x[0], route_y[1] - route_y[0]) / route_t[1]
         if speed > 1e-6 and decel_mps2 > 0.0:
-            end = _put_braked(rows, end, route_x, route_y, speed, decel_mps2, brake_legs, size_m)
+            end = _put_braked(rows, end, route_x, route_y, speed, decel_mps2, brake_legs)
     rows = rows[:end]
     rows[:, 4] = MOVING_SHAPE_DISC
     rows[:, 5] = size_m
@@ -137,7 +136,6 @@ def _put_braked(
     speed: float,
     decel_mps2: float,
     brake_legs: int,
-    size_m: float,
 ) -> int:
     """The rows of the route braked now: ``brake_legs`` legs along it, then standing."""
     m = route_x.size
@@ -160,7 +158,7 @@ def _put_braked(
             d = min(max(d, 0.0), cum[m - 1])
             brake_x[i] = _interp(d, cum, route_x)
             brake_y[i] = _interp(d, cum, route_y)
-    return _put_legs(rows, at, brake_t, brake_x, brake_y, size_m, True)
+    return _put_legs(rows, at, brake_t, brake_x, brake_y, True)
 
 
 def announced_rows(

@@ -167,12 +167,6 @@ class LocalPlannerService(PlanAsking):
         """An odometry tick refused as too far ahead: the next one may confirm it."""
         self._answered: TickOutputs | None = None
         """What the last answered tick published."""
-        # The clock's mode is read only while handling an odometry: taken then (the
-        # newest), not handed over by a Zenoh thread each tick (see :mod:`.inbox`).
-        self.clock_sub = TypedSubscriber(
-            session, topics.clock, ClockTick, self._on_clock, counters=counters,
-            senders=self.simulator, polled=1,
-        )  # fmt: skip
         self._subscribers: list[TypedSubscriber[Any]] = [
             TypedSubscriber(
                 session,
@@ -198,7 +192,15 @@ class LocalPlannerService(PlanAsking):
                 counters=counters,
                 senders=self.simulator,
             ),
-            self.clock_sub,
+            # A callback, not a polled ring: a stranger's flood could fill the ring first.
+            TypedSubscriber(
+                session,
+                topics.clock,
+                ClockTick,
+                self._on_clock,
+                counters=counters,
+                senders=self.simulator,
+            ),
             # Goals are the user's: from any session (under --secure, the ACL decides who).
             TypedSubscriber(
                 session,
@@ -362,7 +364,6 @@ class LocalPlannerService(PlanAsking):
 
     def handle_odometry(self, odom: Odometry) -> None:
         """One tick: sensed reading, core step, plan queries, publications."""
-        self.clock_sub.poll()  # published before the tick's odometry
         realtime = self.clock_mode == "realtime"
         odom, lead_s = self.latency.carried_forward(odom) if realtime else (odom, 0.0)
         if not self.core.has_sensed(odom.tick):

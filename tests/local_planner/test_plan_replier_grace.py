@@ -147,14 +147,16 @@ def test_a_query_whose_time_runs_out_is_no_answer_and_no_strangers(
         planners = TokenHolders(asker, topics, "global_planner")
         presence = declare_alive(planner, topics, "global_planner")
         asked = threading.Event()
+        stamped = threading.Event()
+        """A query saying how long its asker listens reached the planner."""
         held: list[zenoh.Query] = []  # kept open, never answered, until the end
-
-        payloads: list[bytes] = []
 
         def on_query(query: zenoh.Query) -> None:
             held.append(query)
             if query.payload is not None:
-                payloads.append(query.payload.to_bytes())
+                said_s = decode(query.payload.to_bytes(), PlanRequest).timeout_s
+                if said_s == timeout_s:
+                    stamped.set()
             asked.set()
 
         queryable = planner.declare_queryable(topics.plan, on_query, complete=False)
@@ -171,9 +173,11 @@ def test_a_query_whose_time_runs_out_is_no_answer_and_no_strangers(
             taken = list(
                 plan_queries.trusted_replies(replies, planners, lambda: refused.append("x"))
             )
+            assert not stamped.is_set()  # the routing loop's asks say nothing
             with caplog.at_level("WARNING", logger="antnav.local_planner"):
                 reply = query_plan(asker, topics, request, timeout_s=timeout_s,
                                    planners=planners)  # fmt: skip
+            assert stamped.wait(WAIT_S), "the planner was not told how long the asker listens"
         finally:
             queryable.undeclare()
             for query in held:
@@ -184,6 +188,4 @@ def test_a_query_whose_time_runs_out_is_no_answer_and_no_strangers(
                 session.close()
     assert reply is None
     assert taken == [] and refused == []
-    # the planner is told how long the asker listens (the routing loop's asks say nothing)
-    assert timeout_s in [decode(payload, PlanRequest).timeout_s for payload in payloads]
     assert not [r for r in caplog.records if "not the global planner" in r.getMessage()]
