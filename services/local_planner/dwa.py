@@ -52,6 +52,8 @@ from services.local_planner.critics import (
     build_critics,
     nodes_within_lookahead,
 )
+from services.local_planner.critics.fused import FusedScoring, fusable
+from services.local_planner.critics.fused import warm_up as warm_up_scoring
 from services.local_planner.distance_field import ClearanceField, build_clearance_field
 from services.local_planner.fallbacks import FallbackChain, FallbackContext
 from services.local_planner.result import TERM_NAMES, DWAResult, ResultBuilder, TermScores
@@ -105,6 +107,9 @@ class DWAPlanner:
     grid object changes only when sensed cells are added, so a step normally
     costs the rollout only.  ``rollout_fn`` selects the rollout implementation
     (the numba kernel; the plain-Python reference for benchmarks and tests).
+    ``fused_scoring``: score the built-in critics in one compiled pass
+    (:mod:`~services.local_planner.critics.fused`); False runs each critic's numpy
+    code, the reference.
     """
 
     def __init__(
@@ -112,11 +117,15 @@ class DWAPlanner:
         config: PlannerConfig | DWAConfig,
         limits: RobotLimits,
         rollout_fn: RolloutFn = rollout,
+        fused_scoring: bool = True,
     ) -> None:
         self.config = as_planner_config(config)
         self.limits = limits
         self._rollout_fn = rollout_fn
         self._critics = build_critics(self.config)
+        self._fused = (
+            FusedScoring(self._critics) if fused_scoring and fusable(self._critics) else None
+        )
         self._fallbacks = FallbackChain(self.config, limits)
         self._results = ResultBuilder(self.config.window, limits)
         self._field_grid: OccupancyGrid | None = None
@@ -277,6 +286,12 @@ class DWAPlanner:
                 batch = batch.subset(rejected)
         if len(batch) == 0:
             return _Evaluation(None, v_mps, w_rps, trajectories)
+        if self._fused is not None:
+            selection = self._fused.select(step, batch)
+            result = self._results.chosen(
+                pose, v_mps, w_rps, batch.index, selection, step.collision_distance_m
+            )
+            return _Evaluation(result, v_mps, w_rps, trajectories)
         raw: dict[str, np.ndarray] = {}
         weights: dict[str, float] = {}
         for critic in self._critics:
@@ -328,6 +343,7 @@ def warm_up() -> None:
     planner.compute_velocity_command(pose, grid, moving, (3.5, 0.5), np.array([[3.5, 0.5]]))
     ramp_step(0.2, 0.5, 0.05, 0.05)  # a fallback's first command calls it from Python
     peer_rows.warm_up()  # a fleet's predictions
+    warm_up_scoring()  # also reached by the step above unless it found nothing admissible
 
 
 __all__ = [

@@ -11,6 +11,7 @@ from common.robot import Pose, RobotLimits
 from services.local_planner.braking_plans import Plan
 from services.local_planner.config import WindowConfig
 from services.local_planner.critics import normalise
+from services.local_planner.critics.fused import FusedSelection
 from services.local_planner.rollout import arc_poses, ramp_step
 from services.local_planner.window import braking_command
 
@@ -98,7 +99,29 @@ class ResultBuilder:
         for name in raw:  # in the terms' order, as Σ c_i · π(term_i) (Eq 4.7) was summed
             total = total + weights[name] * normalised[name]
         best = int(np.argmax(total))
-        chosen = int(index[best])
+        return self.chosen(
+            pose, v_mps, w_rps, index,
+            FusedSelection(
+                position=best,
+                raw={name: float(s[best]) for name, s in raw.items()},
+                normalised={name: float(s[best]) for name, s in normalised.items()},
+                total=float(total[best]),
+            ),
+            collision_m, **flags,
+        )  # fmt: skip
+
+    def chosen(
+        self,
+        pose: Pose,
+        v_mps: np.ndarray,
+        w_rps: np.ndarray,
+        index: np.ndarray,
+        selection: FusedSelection,
+        collision_m: float,
+        **flags: bool | str,
+    ) -> DWAResult:
+        """The result for the sample ``index[selection.position]`` the critics chose."""
+        chosen = int(index[selection.position])
         v, w = float(v_mps[chosen]), float(w_rps[chosen])
         return DWAResult(
             v_mps=v,
@@ -107,11 +130,9 @@ class ResultBuilder:
             trajectory=self.poses(pose, v, w),
             samples_evaluated=int(v_mps.size),
             admissible_count=int(index.size),
-            raw_scores=TermScores(**{name: float(s[best]) for name, s in raw.items()}),
-            normalised_scores=TermScores(
-                **{name: float(s[best]) for name, s in normalised.items()}
-            ),
-            total_score=float(total[best]),
+            raw_scores=TermScores(**selection.raw),
+            normalised_scores=TermScores(**selection.normalised),
+            total_score=selection.total,
             collision_distance_m=collision_m,
             **flags,  # type: ignore[arg-type]
         )

@@ -27,6 +27,8 @@ PROTOCOL_CONSTANTS = {
     "STRAIGHT_YAW_RATE_RPS",  # below it sin(x)/x is 1 to machine precision: not a tuning
     "PRESETS",  # the names a configuration file may start from
     "TERM_NAMES",  # derived from TermScores
+    "FUSED_TERMS",  # the compiled scoring pass's term layout
+    "FUSED_CRITICS",  # the critic classes it computes
 }
 
 

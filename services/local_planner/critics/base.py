@@ -66,6 +66,16 @@ class TrajectoryBatch:
     def __len__(self) -> int:
         return int(self.index.shape[0])
 
+    @property
+    def rollout(self) -> Rollout:
+        """The rollout of every sample of the step (``index`` picks this batch's)."""
+        return self._rollout
+
+    @property
+    def all_v_mps(self) -> np.ndarray:
+        """The linear velocity of every sample of the step (``index`` picks this batch's)."""
+        return self._v
+
     @cached_property
     def v_mps(self) -> np.ndarray:
         return np.asarray(self._v[self.index])

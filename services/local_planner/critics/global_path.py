@@ -50,5 +50,10 @@ class GlobalPathCritic(ScoringCritic):
         super().prepare(step)
         self._nodes = nodes_within_lookahead(step.path_nodes_xy, self.lookahead_m)
 
+    @property
+    def nodes(self) -> np.ndarray:
+        """This step's path nodes ahead within the lookahead (n, 2)."""
+        return self._nodes
+
     def score(self, batch: TrajectoryBatch) -> np.ndarray:
         return global_path_critic(batch.end_x_m, batch.end_y_m, self._nodes)

@@ -47,6 +47,12 @@ def moving_way_critic(
     return gap_m
 
 
+def moving_ways(moving: np.ndarray) -> np.ndarray:
+    """The packed rows whose way the term measures: those that hold from now (a route's
+    later legs are not a way from now)."""
+    return np.asarray(moving[moving[:, 7] == 0.0])
+
+
 class MovingWayCritic(ScoringCritic):
     """The moving-way term (weight c6); silent (None) when no moving obstacle matters."""
 
@@ -60,8 +66,7 @@ class MovingWayCritic(ScoringCritic):
         self.window_s = prediction_window_s
 
     def score(self, batch: TrajectoryBatch) -> np.ndarray | None:
-        moving = self.context().moving
-        moving = moving[moving[:, 7] == 0.0]  # a route's later legs are not a way from now
+        moving = moving_ways(self.context().moving)
         if moving.shape[0] == 0:
             return None
         return moving_way_critic(
