@@ -35,6 +35,9 @@ SERVICE_ORDER: tuple[str, ...] = (
     "simulator",
 )
 """Start order (any order works: every service waits for what it needs)."""
+OPTIONAL_SERVICES: tuple[str, ...] = ("ros2_bridge",)
+"""Started only when asked for (``antnav up --ros2``), after the others."""
+_START_ORDER = SERVICE_ORDER + OPTIONAL_SERVICES
 
 STOP_TIMEOUT_S = 5.0
 """SIGTERM, then SIGKILL after this long."""
@@ -57,7 +60,7 @@ def _module(service: str) -> str:
     ``local_planners.1`` (several robots') run ``services.local_planner``."""
     prefix = service.split(".", 1)[0]
     module = PROCESS_MODULES.get(prefix, prefix)
-    if module not in SERVICE_ORDER:
+    if module not in _START_ORDER:
         raise ValueError(f"unknown service {service!r}")
     return module
 
@@ -145,7 +148,7 @@ class Deployment:
         # Services in SERVICE_ORDER; a fleet's local planners (local_planner.r1, ...) run
         # services.local_planner.  A service's own arguments come after the bus's, so its
         # --robot (a fleet robot's) wins.
-        ordered = sorted(service_args, key=lambda name: SERVICE_ORDER.index(_module(name)))
+        ordered = sorted(service_args, key=lambda name: _START_ORDER.index(_module(name)))
         services = {
             name: ServiceProcess(
                 name,

@@ -128,6 +128,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="N global planner processes on the one plan key, each planning its share of the "
         "queries (global_planner.1, ...; default %(default)s)",
     )
+    parser.add_argument(
+        "--ros2", metavar="ENDPOINT",
+        help="also bridge the robot to a ROS 2 system over rmw_zenoh (its router, e.g. "
+        "tcp/127.0.0.1:7447): python -m services.ros2_bridge",
+    )  # fmt: skip
+    parser.add_argument(
+        "--ros-domain", type=int, metavar="N", help="ROS domain id for --ros2 (default 0)"
+    )
     parser.add_argument("--timeout-s", type=float, help="wall-clock limit for the mission")
     parser.add_argument("--log-dir", help="folder for the services' logs")
     parser.add_argument("--json", action="store_true", help="print the outcome as JSON")
@@ -163,6 +171,9 @@ def service_arguments(
     }
     if record is not None:
         service_args["recorder"] = ["--output", str(record)]
+    if getattr(args, "ros2", None):
+        domain = [] if args.ros_domain is None else ["--ros-domain", str(args.ros_domain)]
+        service_args["ros2_bridge"] = ["--ros2", args.ros2, *domain]
     replicas = planner_replicas(args)
     if replicas:  # several global planners on one {ns}/plan (services/global_planner/replicas.py)
         del service_args["global_planner"]
@@ -198,6 +209,8 @@ def run(args: argparse.Namespace) -> int:
     except ScenarioError as err:
         raise CliError("bad_scenario", str(err)) from None
     check_fleet_arguments(args, is_fleet=scenario.is_fleet)
+    if args.ros2 and args.secure:
+        raise CliError("bad_argument", "--ros2 with --secure: not yet (the bridge has no user)")
     record = None
     if not args.no_record:
         record = Path(args.record) if args.record else default_recording_path(scenario.name)
@@ -251,8 +264,9 @@ def run(args: argparse.Namespace) -> int:
         try:
             # The recorder subscribes before anything is published, so it misses nothing
             # once-only (the first global path came before a slow recorder did).
-            if deployment.start_first("recorder"):
-                wait_ready(hub.session, topics, ["recorder"], deployment, recording, args.quiet)
+            for first in ("recorder", "ros2_bridge"):  # they must see the first plan too
+                if deployment.start_first(first):
+                    wait_ready(hub.session, topics, [first], deployment, recording, args.quiet)
             deployment.start_all()
             wait_ready(hub.session, topics, names, deployment, recording, args.quiet)
             if fleet is not None:

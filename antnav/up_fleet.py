@@ -45,6 +45,8 @@ PLANNER_GROUP = "local_planners"
 
 def check_fleet_arguments(args: argparse.Namespace, *, is_fleet: bool) -> None:
     """A one-line error for an option the scenario does not take."""
+    if is_fleet and getattr(args, "ros2", None):
+        raise CliError("bad_argument", "--ros2: one robot's scenario only (not yet a fleet)")
     if not is_fleet and getattr(args, "robots_per_process", 1) != 1:
         raise CliError(
             "bad_argument", "--robots-per-process: only for a fleet scenario ([[robots]])"
