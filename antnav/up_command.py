@@ -136,6 +136,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--ros-domain", type=int, metavar="N", help="ROS domain id for --ros2 (default 0)"
     )
+    parser.add_argument(
+        "--no-sim", action="store_true",
+        help="with --ros2: no antnav simulator or map server; drive the ROS robot "
+        "(its /map, /odom, /scan; goals on /goal_pose or antnav goal): antnav/up_ros2.py",
+    )  # fmt: skip
     parser.add_argument("--timeout-s", type=float, help="wall-clock limit for the mission")
     parser.add_argument("--log-dir", help="folder for the services' logs")
     parser.add_argument("--json", action="store_true", help="print the outcome as JSON")
@@ -203,6 +208,10 @@ def run(args: argparse.Namespace) -> int:
     from common.messages import MissionOutcome, NavigationStatus
     from sim.scenario import ScenarioError, load_scenario
 
+    if args.no_sim:
+        from antnav.up_ros2 import run_no_sim
+
+        return run_no_sim(args)
     scenario_path = resolve_scenario(args.scenario)
     try:
         scenario = load_scenario(scenario_path)

@@ -19,6 +19,8 @@ from typing import Any
 
 import numpy as np
 
+from common.perception.scan_tracker import Scan
+
 TWIST = "geometry_msgs/msg/Twist"
 TWIST_STAMPED = "geometry_msgs/msg/TwistStamped"
 POSE_STAMPED = "geometry_msgs/msg/PoseStamped"
@@ -250,6 +252,51 @@ def encode_occupancy_grid(grid: GridReading) -> bytes:
     return _serialize(message, OCCUPANCY_GRID)
 
 
+@dataclass(frozen=True, eq=False)
+class ScanReading:
+    """sensor_msgs/LaserScan: its beams (angles in the scanner's frame), stamp and frame."""
+
+    scan: Scan
+    stamp_ns: int
+    frame_id: str
+
+
+def decode_laser_scan(data: bytes) -> ScanReading:
+    message = _deserialize(data, LASER_SCAN)
+    values = {
+        "angle_min": float(message.angle_min), "angle_increment": float(message.angle_increment),
+        "range_min": float(message.range_min), "range_max": float(message.range_max),
+    }  # fmt: skip
+    _finite(LASER_SCAN, **values)
+    if values["range_max"] <= max(values["range_min"], 0.0):
+        raise RosMessageError(f"{LASER_SCAN}: range_max {values['range_max']} ≤ range_min")
+    ranges = np.asarray(message.ranges, dtype=np.float64)
+    if ranges.size > 100_000:
+        raise RosMessageError(f"{LASER_SCAN}: {ranges.size} ranges (at most 100000)")
+    scan = Scan(
+        values["angle_min"],
+        values["angle_increment"],
+        values["range_min"],
+        values["range_max"],
+        ranges,
+    )
+    return ScanReading(scan, _stamp_ns(message.header.stamp), message.header.frame_id)
+
+
+def encode_laser_scan(reading: ScanReading) -> bytes:
+    """sensor_msgs/LaserScan of ``reading`` (no intensities), for stand-in robots and tests."""
+    scan = reading.scan
+    message = _new(
+        LASER_SCAN, header=_header(reading.stamp_ns, reading.frame_id),
+        angle_min=scan.angle_min_rad,
+        angle_max=scan.angle_min_rad + scan.angle_increment_rad * max(scan.ranges_m.size - 1, 0),
+        angle_increment=scan.angle_increment_rad, time_increment=0.0, scan_time=0.0,
+        range_min=scan.range_min_m, range_max=scan.range_max_m,
+        ranges=np.asarray(scan.ranges_m, dtype=np.float32), intensities=np.empty(0, np.float32),
+    )  # fmt: skip
+    return _serialize(message, LASER_SCAN)
+
+
 __all__ = [
     "LASER_SCAN",
     "OCCUPANCY_GRID",
@@ -263,9 +310,12 @@ __all__ = [
     "OdometryReading",
     "PoseReading",
     "RosMessageError",
+    "ScanReading",
+    "decode_laser_scan",
     "decode_occupancy_grid",
     "decode_odometry",
     "decode_pose_stamped",
+    "encode_laser_scan",
     "encode_occupancy_grid",
     "encode_odometry",
     "encode_path",

@@ -25,6 +25,7 @@ Exit status: 0 after SIGINT/SIGTERM, 1 if a bus cannot be joined, 2 for bad argu
 from __future__ import annotations
 
 import argparse
+import contextlib
 import logging
 import os
 from collections.abc import Callable, Sequence
@@ -33,6 +34,7 @@ from typing import Any
 import msgspec
 import zenoh
 
+from common.arguments import positive_float
 from common.bus import (
     BusCounters,
     BusError,
@@ -61,13 +63,16 @@ from common.ros2.graph import check_name
 from common.ros2.session import open_ros_session
 from common.service_main import service_main
 from common.service_status import StatusReporter
+from services.ros2_bridge.base import RobotBase
 from services.ros2_bridge.core import BridgeCore
 
 SERVICE = "ros2_bridge"
 STATUS_WAIT_S = 0.5
 MAP_QUERY_S = 2.0
-ROS_TOPICS = {"cmd_vel": "/cmd_vel", "plan": "/plan", "local_plan": "/local_plan",
-              "goal_pose": "/goal_pose"}  # fmt: skip
+ROS_TOPICS = {
+    "cmd_vel": "/cmd_vel", "plan": "/plan", "local_plan": "/local_plan", "goal_pose": "/goal_pose",
+    "map": "/map", "odom": "/odom", "scan": "/scan",
+}  # fmt: skip
 """The bridge's topics and their ROS default names."""
 
 log = logging.getLogger("antnav.ros2_bridge")
@@ -97,6 +102,15 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument(
         "--topic", action="append", default=[], metavar="NAME=/ros/name",
         help=f"rename one of {', '.join(ROS_TOPICS)} (repeatable)",
+    )  # fmt: skip
+    parser.add_argument(
+        "--as-base", action="store_true",
+        help="stand in for antnav's simulator and map server: /map, /odom and /scan from "
+        "ROS become the map, the ticks and the sensing (services/ros2_bridge/base.py)",
+    )  # fmt: skip
+    parser.add_argument(
+        "--period-s", type=positive_float, default=0.1, metavar="S",
+        help="with --as-base, at most one tick per this long (default %(default)s s)",
     )  # fmt: skip
     parser.add_argument(
         "--stamped-cmd-vel", action="store_true",
@@ -187,6 +201,12 @@ def run(args: argparse.Namespace, prepared: tuple[BusOptions, int, dict[str, str
                 log.info("goal %s from ROS: (%.2f, %.2f) m", goal.goal_id, goal.x, goal.y)
 
         goal_pose = node.subscription(names["goal_pose"], types.POSE_STAMPED, on_goal_pose)
+        base = None
+        if args.as_base:
+            base = RobotBase(session, topics, core, counters, args.period_s)
+            node.subscription(names["map"], types.OCCUPANCY_GRID, base.on_map, latched=True)
+            node.subscription(names["odom"], types.ODOMETRY, base.on_odom)
+            node.subscription(names["scan"], types.LASER_SCAN, base.on_scan)
 
         def on_map(msg: MapMsg) -> None:
             waiting_plan = core.on_map(msg)
@@ -213,12 +233,18 @@ def run(args: argparse.Namespace, prepared: tuple[BusOptions, int, dict[str, str
             counts = {f"ros_published_{name}": p.published for name, p in publishers.items()}
             counts["ros_received_goal_pose"] = goal_pose.received
             counts["goals_sent"] = core.goals_sent
+            if base is not None:
+                counts["ticks"], counts["map_revision"] = base.ticks, base.map_revision
             counts.update({f"refused_{reason}": n for reason, n in core.refused.items()})
             return counts
 
-        ask_for_map(session, topics.map, on_map)
+        if base is None:
+            ask_for_map(session, topics.map, on_map)
+        roles = [SERVICE, *([] if base is None else ["simulator", "map_server"])]
         reporter = StatusReporter(session, topics, SERVICE, counters, own_counters)
-        with reporter as status, declare_alive(session, topics, SERVICE):
+        with reporter as status, contextlib.ExitStack() as presence:
+            for role in roles:
+                presence.enter_context(declare_alive(session, topics, role))
             log.info(
                 "ROS 2 domain %d via %s as node /%s: %s", domain, args.ros2, args.node,
                 ", ".join(f"{k} → {v}" for k, v in names.items()),
@@ -228,6 +254,8 @@ def run(args: argparse.Namespace, prepared: tuple[BusOptions, int, dict[str, str
                 pass
         for subscriber in subscribers:
             subscriber.undeclare()
+        if base is not None:
+            base.undeclare()
         node.undeclare()
         goals.undeclare()
     return 0

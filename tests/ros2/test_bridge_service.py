@@ -60,6 +60,7 @@ def _config(mode: str, endpoint: str) -> zenoh.Config:
     config = zenoh.Config()
     config.insert_json5("mode", json.dumps(mode))
     config.insert_json5("scouting/multicast/enabled", "false")
+    config.insert_json5("timestamping/enabled", "true")  # rmw_zenoh's advanced publishers
     key = "listen/endpoints" if mode == "router" else "connect/endpoints"
     config.insert_json5(key, json.dumps([endpoint]))
     if mode == "router":

@@ -1,0 +1,218 @@
+"""A laser scan turned into what the local planner senses: new blocked cells and moving obstacles.
+
+A real robot has no "sensed obstacles" topic.  Per scan (:meth:`ScanTracker.update`):
+
+1. each valid beam's end point, in the map frame from the robot's pose (the scanner at
+   the robot's centre, facing its heading);
+2. a point within ``explained_m`` of a blocked cell of the static map is the map itself;
+   the others are *unexplained*;
+3. unexplained points of consecutive beams closer than ``cluster_gap_m`` form a
+   cluster: its centroid and radius (the farthest point from it plus half a cell);
+4. clusters are matched to tracks, nearest first, within ``gate_m`` of where the track
+   is predicted now (constant velocity); a matched track's position and velocity follow
+   an α–β filter, an unmatched cluster starts a track, a track unseen for ``stale_s``
+   is dropped;
+5. out: a track seen ``confirm_scans`` times that moves (≥ ``moving_mps``) is a moving
+   disc with its velocity; one that has stood still that long becomes blocked cells (the
+   cells of its latest points: an obstacle that appeared after planning); a young track
+   is reported as a disc at rest, so nothing is driven into before it is confirmed.
+
+Pure Python over a few hundred beams: no kernel.  Deterministic (no random choice).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from common.grid import OccupancyGrid
+from common.obstacles import MovingObstacleEstimate
+
+
+@dataclass(frozen=True)
+class ScanConfig:
+    """The tracker's settings (metres, seconds)."""
+
+    explained_m: float = 0.15
+    cluster_gap_m: float = 0.3
+    gate_m: float = 0.6
+    alpha: float = 0.6
+    beta: float = 0.3
+    stale_s: float = 0.6
+    confirm_scans: int = 3
+    moving_mps: float = 0.12
+
+
+@dataclass(frozen=True)
+class Scan:
+    """One LaserScan's geometry and ranges, as sensor_msgs/LaserScan has them."""
+
+    angle_min_rad: float
+    angle_increment_rad: float
+    range_min_m: float
+    range_max_m: float
+    ranges_m: np.ndarray
+
+
+@dataclass
+class Track:
+    """One tracked cluster."""
+
+    id: int
+    x: float
+    y: float
+    radius_m: float
+    seen_s: float
+    vx: float = 0.0
+    vy: float = 0.0
+    scans: int = 1
+    points: np.ndarray = field(default_factory=lambda: np.empty((0, 2)))
+
+
+@dataclass(frozen=True)
+class Sensed:
+    """What one scan adds: blocked cells not on the static map, and moving obstacles."""
+
+    cells: list[tuple[int, int]]
+    moving: list[MovingObstacleEstimate]
+
+
+def scan_points(scan: Scan, x: float, y: float, theta: float) -> np.ndarray:
+    """The end points (n, 2) of the valid beams, in the map frame (beams at a range outside
+    (range_min, range_max), or not finite, hit nothing)."""
+    ranges = np.asarray(scan.ranges_m, dtype=np.float64)
+    angles = theta + scan.angle_min_rad + scan.angle_increment_rad * np.arange(ranges.size)
+    with np.errstate(invalid="ignore"):
+        valid = np.isfinite(ranges) & (ranges > scan.range_min_m) & (ranges < scan.range_max_m)
+    r, a = ranges[valid], angles[valid]
+    return np.column_stack((x + r * np.cos(a), y + r * np.sin(a)))
+
+
+def unexplained(points: np.ndarray, grid: OccupancyGrid, within_m: float) -> np.ndarray:
+    """The points on the map farther than ``within_m`` from every blocked cell of ``grid``
+    (a point off the map is outside antnav's world: dropped)."""
+    if points.shape[0] == 0:
+        return points
+    low_x, low_y = grid.origin_xy_m
+    keep = (
+        (points[:, 0] >= low_x) & (points[:, 0] < low_x + grid.cols * grid.cell_size_m)
+        & (points[:, 1] >= low_y) & (points[:, 1] < low_y + grid.rows * grid.cell_size_m)
+    )  # fmt: skip
+    for dx in (-within_m, 0.0, within_m):
+        for dy in (-within_m, 0.0, within_m):
+            cols = np.floor((points[:, 0] + dx - grid.origin_xy_m[0]) / grid.cell_size_m)
+            y_cells = np.floor((points[:, 1] + dy - grid.origin_xy_m[1]) / grid.cell_size_m)
+            rows = grid.rows - 1 - y_cells
+            inside = (rows >= 0) & (rows < grid.rows) & (cols >= 0) & (cols < grid.cols)
+            hit = np.zeros(points.shape[0], dtype=bool)
+            hit[inside] = grid.blocked[rows[inside].astype(int), cols[inside].astype(int)]
+            keep &= ~hit
+    return points[keep]
+
+
+def clusters(points: np.ndarray, gap_m: float) -> list[np.ndarray]:
+    """Runs of consecutive points (in beam order) with neighbours closer than ``gap_m``."""
+    if points.shape[0] == 0:
+        return []
+    steps = np.hypot(*np.diff(points, axis=0).T)
+    cuts = np.flatnonzero(steps > gap_m) + 1
+    return [part for part in np.split(points, cuts) if part.shape[0] > 0]
+
+
+class ScanTracker:
+    """Clusters and tracks over scans (see the module docstring)."""
+
+    def __init__(self, grid: OccupancyGrid, config: ScanConfig | None = None) -> None:
+        self.grid = grid
+        self.config = config or ScanConfig()
+        self.tracks: list[Track] = []
+        self._next_id = 0
+        self._blocked: set[tuple[int, int]] = set()
+
+    def update(self, scan: Scan, pose: tuple[float, float, float], now_s: float) -> Sensed:
+        """Take one scan taken at ``pose`` (x, y, θ) at ``now_s``; what it adds."""
+        cfg = self.config
+        points = unexplained(scan_points(scan, *pose), self.grid, cfg.explained_m)
+        found = clusters(points, cfg.cluster_gap_m)
+        self._match(found, now_s)
+        self.tracks = [t for t in self.tracks if now_s - t.seen_s <= cfg.stale_s]
+        moving: list[MovingObstacleEstimate] = []
+        for track in self.tracks:
+            confirmed = track.scans >= cfg.confirm_scans
+            if confirmed and math.hypot(track.vx, track.vy) < cfg.moving_mps:
+                self._block(track.points)
+                continue
+            vx, vy = (track.vx, track.vy) if confirmed else (0.0, 0.0)
+            moving.append(
+                MovingObstacleEstimate(track.id, track.x, track.y, vx, vy, "disc", track.radius_m)
+            )
+        return Sensed(sorted(self._blocked), moving)
+
+    def _match(self, found: Sequence[np.ndarray], now_s: float) -> None:
+        cfg = self.config
+        centres = [(float(c[:, 0].mean()), float(c[:, 1].mean())) for c in found]
+        pairs = []
+        for t_index, track in enumerate(self.tracks):
+            dt = now_s - track.seen_s
+            px, py = track.x + track.vx * dt, track.y + track.vy * dt
+            for c_index, (cx, cy) in enumerate(centres):
+                gap = math.hypot(cx - px, cy - py)
+                if gap <= cfg.gate_m + math.hypot(track.vx, track.vy) * dt:
+                    pairs.append((gap, t_index, c_index))
+        used_tracks: set[int] = set()
+        used_clusters: set[int] = set()
+        for _, t_index, c_index in sorted(pairs):
+            if t_index in used_tracks or c_index in used_clusters:
+                continue
+            used_tracks.add(t_index)
+            used_clusters.add(c_index)
+            self._follow(self.tracks[t_index], centres[c_index], found[c_index], now_s)
+        for c_index, (cx, cy) in enumerate(centres):
+            if c_index not in used_clusters:
+                radius = _radius(found[c_index], cx, cy, self.grid.cell_size_m)
+                self.tracks.append(
+                    Track(self._next_id, cx, cy, radius, now_s, points=found[c_index])
+                )
+                self._next_id += 1
+
+    def _follow(
+        self, track: Track, centre: tuple[float, float], points: np.ndarray, now_s: float
+    ) -> None:
+        """The α–β filter's step for a track matched to a cluster centred at ``centre``."""
+        cfg = self.config
+        dt = max(now_s - track.seen_s, 1e-3)
+        px, py = track.x + track.vx * dt, track.y + track.vy * dt
+        rx, ry = centre[0] - px, centre[1] - py
+        track.x, track.y = px + cfg.alpha * rx, py + cfg.alpha * ry
+        track.vx += cfg.beta * rx / dt
+        track.vy += cfg.beta * ry / dt
+        track.radius_m = _radius(points, centre[0], centre[1], self.grid.cell_size_m)
+        track.seen_s = now_s
+        track.scans += 1
+        track.points = points
+
+    def _block(self, points: np.ndarray) -> None:
+        for x, y in points:
+            cell = self.grid.xy_to_cell(float(x), float(y))
+            if self.grid.contains(cell) and not self.grid.blocked[cell]:
+                self._blocked.add(cell)
+
+
+def _radius(points: np.ndarray, cx: float, cy: float, cell_size_m: float) -> float:
+    spread = float(np.hypot(points[:, 0] - cx, points[:, 1] - cy).max()) if points.size else 0.0
+    return spread + 0.5 * cell_size_m
+
+
+__all__ = [
+    "Scan",
+    "ScanConfig",
+    "ScanTracker",
+    "Sensed",
+    "Track",
+    "clusters",
+    "scan_points",
+    "unexplained",
+]
