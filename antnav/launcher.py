@@ -35,8 +35,8 @@ SERVICE_ORDER: tuple[str, ...] = (
     "simulator",
 )
 """Start order (any order works: every service waits for what it needs)."""
-OPTIONAL_SERVICES: tuple[str, ...] = ("ros2_bridge",)
-"""Started only when asked for (``antnav up --ros2``), after the others."""
+OPTIONAL_SERVICES: tuple[str, ...] = ("ros2_bridge", "viz")
+"""Started only when asked for (``antnav up --ros2``, ``--foxglove``)."""
 _START_ORDER = SERVICE_ORDER + OPTIONAL_SERVICES
 
 STOP_TIMEOUT_S = 5.0

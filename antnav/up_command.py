@@ -137,6 +137,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--ros-domain", type=int, metavar="N", help="ROS domain id for --ros2 (default 0)"
     )
     parser.add_argument(
+        "--foxglove", nargs="?", type=int, const=8765, metavar="PORT",
+        help="serve the run live to Foxglove on ws://127.0.0.1:PORT (default 8765; needs "
+        "the viz extra): python -m services.viz",
+    )  # fmt: skip
+    parser.add_argument(
         "--no-sim", action="store_true",
         help="with --ros2: no antnav simulator or map server; drive the ROS robot "
         "(its /map, /odom, /scan; goals on /goal_pose or antnav goal): antnav/up_ros2.py",
@@ -176,6 +181,8 @@ def service_arguments(
     }
     if record is not None:
         service_args["recorder"] = ["--output", str(record)]
+    if getattr(args, "foxglove", None) is not None:
+        service_args["viz"] = ["--port", str(args.foxglove)]
     if getattr(args, "ros2", None):
         domain = [] if args.ros_domain is None else ["--ros-domain", str(args.ros_domain)]
         service_args["ros2_bridge"] = ["--ros2", args.ros2, *domain]
@@ -273,7 +280,7 @@ def run(args: argparse.Namespace) -> int:
         try:
             # The recorder subscribes before anything is published, so it misses nothing
             # once-only (the first global path came before a slow recorder did).
-            for first in ("recorder", "ros2_bridge"):  # they must see the first plan too
+            for first in ("recorder", "viz", "ros2_bridge"):  # they must see the first plan too
                 if deployment.start_first(first):
                     wait_ready(hub.session, topics, [first], deployment, recording, args.quiet)
             deployment.start_all()

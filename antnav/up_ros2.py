@@ -50,6 +50,8 @@ def service_arguments(
     }
     if record is not None:
         services["recorder"] = ["--output", str(record)]
+    if args.foxglove is not None:
+        services["viz"] = ["--port", str(args.foxglove)]
     return services
 
 
@@ -129,7 +131,7 @@ def run_no_sim(args: argparse.Namespace) -> int:
         )
         stack.callback(statuses.undeclare)
         try:
-            for first in ("recorder", "ros2_bridge"):
+            for first in ("recorder", "viz", "ros2_bridge"):
                 if deployment.start_first(first):
                     wait_ready(hub.session, topics, [first], deployment, recording, args.quiet)
             deployment.start_all()
