@@ -32,17 +32,18 @@ def percentile(values: list[float], fraction: float) -> float:
 
 
 def read(path: Path) -> tuple[dict[tuple[str, int], int], dict[tuple[str, int], int]]:
-    """(robot, tick) → log time (ns) of the first ``odom`` and of the first ``cmd_vel``."""
+    """(robot, tick) → the recorder's receive time (ns; the publish time: the log time is
+    the simulation's) of the first ``odom`` and of the first ``cmd_vel``."""
     odom: dict[tuple[str, int], int] = {}
     cmd: dict[tuple[str, int], int] = {}
     for message in iter_recorded(path):
         key = message.key
         if key.endswith("/odom"):
             tick = decode(message.payload, Odometry).tick
-            odom.setdefault((key.split("/")[-2], tick), message.log_time_ns)
+            odom.setdefault((key.split("/")[-2], tick), message.publish_time_ns)
         elif key.endswith("/cmd_vel"):
             tick = decode(message.payload, VelocityCommand).tick
-            cmd.setdefault((key.split("/")[-2], tick), message.log_time_ns)
+            cmd.setdefault((key.split("/")[-2], tick), message.publish_time_ns)
     return odom, cmd
 
 

@@ -139,7 +139,7 @@ def _lost_messages(recording: Path, topics: Topics) -> tuple[int, int, dict[str,
 
 
 def _mission_ends(recording: Path, topics: Topics) -> list[float]:
-    return [m.log_time_ns * 1e-9 for m in iter_recorded(recording, [topics.outcome])]
+    return [m.publish_time_ns * 1e-9 for m in iter_recorded(recording, [topics.outcome])]
 
 
 def main(argv: list[str] | None = None) -> int:

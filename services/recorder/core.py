@@ -7,9 +7,10 @@ For each sample on ``{ns}/**`` :meth:`RecorderCore.on_sample`:
    ``application/json;antnav.Odometry``) and, the first time it sees the
    key, registers an MCAP channel with that type's ``SCHEMA`` name and
    self-contained JSON Schema (:func:`common.messages.json_schema`);
-2. writes the payload byte for byte, log time = receive time (wall clock,
-   ns), publish time = the message's ``stamp`` in ns when it has a readable
-   one (simulation messages carry simulated time), else the receive time;
+2. writes the payload byte for byte, log time = the simulation's clock
+   (:class:`~services.recorder.sim_clock.SimulationClock`: the receive time before
+   any ClockTick, then the newest tick's simulated time, so a recording plays at the
+   robot's speed), publish time = the receive time (wall clock, ns);
 3. for the messages Foxglove can show, also writes a Foxglove well-known
    message on a ``/viz/...`` channel (:class:`VizBridge`).
 
@@ -58,7 +59,6 @@ import msgspec
 from common import foxglove
 from common.messages import (
     MessageError,
-    Time,
     decode,
     json_schema,
     schema_of,
@@ -81,6 +81,7 @@ from services.recorder.sample_queue import (
     SequenceGaps,
     sample_source,
 )
+from services.recorder.sim_clock import SimulationClock
 from services.recorder.viz_bridge import (
     VIZ_GLOBAL_PATH,
     VIZ_LOCAL_PLAN,
@@ -98,24 +99,6 @@ from services.recorder.viz_bridge import (
 
 UNKNOWN_SCHEMA_NAME = "antnav.Unknown"
 UNKNOWN_SCHEMA: dict[str, Any] = {"type": "object"}
-
-
-class _Stamped(msgspec.Struct):
-    """Just the ``stamp`` of any message (other fields ignored)."""
-
-    stamp: Time | None = None
-
-
-_stamp_decoder = msgspec.json.Decoder(_Stamped)
-
-
-def stamp_ns(payload: bytes) -> int | None:
-    """The ``stamp`` of a JSON message in nanoseconds, or ``None`` if it has none."""
-    try:
-        stamped = _stamp_decoder.decode(payload)
-    except (msgspec.DecodeError, msgspec.ValidationError, RecursionError):
-        return None  # RecursionError: nesting too deep to skip (garbage); record it unstamped
-    return None if stamped.stamp is None else stamped.stamp.to_nanoseconds()
 
 
 def _is_json(payload: bytes) -> bool:
@@ -150,6 +133,7 @@ class RecorderCore:
         self.topics = topics
         self.bridge = VizBridge(topics, viz) if draw else None
         self._clock = clock
+        self._sim_clock = SimulationClock(topics.clock)
         self._lock = threading.Lock()
         self._types: dict[str, type[msgspec.Struct] | None] = {}
         self._viz_channels: set[str] = set()
@@ -168,14 +152,14 @@ class RecorderCore:
         ``schema_hint`` is the schema named in the sample's encoding, used
         for keys outside the topic layout.
         """
-        log_ns = self._clock() if receive_ns is None else receive_ns
+        wall_ns = self._clock() if receive_ns is None else receive_ns
         with self._lock:
+            log_ns = self._sim_clock.log_ns(key, payload, wall_ns)
             if key not in self._types and not self._register(key, payload, schema_hint):
                 self._counts[f"skipped:{key}"] += 1
                 return False
             cls = self._types[key]
-            published = stamp_ns(payload)
-            self.recorder.write(key, payload, log_ns, log_ns if published is None else published)
+            self.recorder.write(key, payload, log_ns, wall_ns)
             self._counts[f"recorded:{key}"] += 1
             if self.bridge is not None and cls is not None and issubclass(cls, VIZ_TYPES):
                 self._draw(key, cls, payload, log_ns)
@@ -252,5 +236,4 @@ __all__ = [
     "VizOptions",
     "sample_source",
     "schema_of_encoding",
-    "stamp_ns",
 ]

@@ -8,6 +8,7 @@ import signal
 import subprocess
 import sys
 import threading
+import time
 from collections.abc import Callable
 from pathlib import Path
 
@@ -178,10 +179,13 @@ def test_recorder_writes_exactly_what_was_published_and_finishes_on_sigterm(
     for key in sent:
         assert gaps[key] == {"received": N, "recorded": N}
 
-    # Byte-exact payloads in publish order; publish time = the message's stamp.
+    # Byte-exact payloads in publish order; publish time = the wall-clock receive time
+    # (no ClockTick was sent, so the log time is the receive time too).
     odom = list(iter_recorded(output, topics=[topics.odom]))
     assert [r.payload for r in odom] == sent[topics.odom]
-    assert [r.publish_time_ns for r in odom] == [1_000_000_000 + i for i in range(N)]
+    received = [r.publish_time_ns for r in odom]
+    assert received == sorted(received) and abs(received[0] - time.time_ns()) < 600e9
+    assert [r.log_time_ns for r in odom] == received
     (recorded_map,) = iter_recorded(output, topics=[topics.map])
     assert recorded_map.payload == map_payload
 
