@@ -19,7 +19,14 @@ from typing import TYPE_CHECKING
 from tqdm import tqdm
 
 from antnav.errors import EXIT_OK, CliError, output_folder
-from antnav.navigate_command import PLANNERS, load, run_navigation, warm_up, write_plot
+from antnav.navigate_command import (
+    PLANNERS,
+    add_sensor_argument,
+    load,
+    run_navigation,
+    warm_up,
+    write_plot,
+)
 
 if TYPE_CHECKING:
     from antnav.navigation import NavigationOutcome
@@ -50,6 +57,7 @@ def add_arguments(experiments: argparse._SubParsersAction) -> None:  # type: ign
     )
     dyn.add_argument("--out", default="out/experiments", help="folder for the table and PNGs")
     dyn.add_argument("--no-progress", action="store_true")
+    add_sensor_argument(dyn)
     dyn.set_defaults(handler=run_dynamic)
 
 
@@ -68,7 +76,9 @@ class ScenarioRuns:
 def run_dynamic(args: argparse.Namespace) -> int:
     if args.seeds < 1:
         raise CliError("bad_argument", f"--seeds must be at least 1, got {args.seeds}")
-    scenarios = [(key, load(key)) for key in args.scenarios]  # every bad file before any run
+    from sim.scenario import with_sensor
+
+    scenarios = [(key, with_sensor(load(key), args.sensor)) for key in args.scenarios]
     out = output_folder(args.out)
     warm_up()
     results = [

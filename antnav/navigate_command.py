@@ -40,6 +40,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--seed", type=non_negative_int, help="ACO seed (default: the scenario's `seed`)"
     )
+    add_sensor_argument(parser)
     parser.add_argument("--json", action="store_true", help="one JSON object on stdout")
     parser.add_argument("--plot", help="write a PNG: map, paths, trajectory, obstacle routes")
     parser.add_argument("--animate", help="write a GIF of the run (about one frame per second)")
@@ -51,6 +52,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 # --- scenarios -------------------------------------------------------------------
+
+
+def add_sensor_argument(parser: argparse.ArgumentParser) -> None:
+    """``--sensor ideal|scan``: the scenario's ``[sensor] kind`` for this run."""
+    parser.add_argument(
+        "--sensor", choices=("ideal", "scan"),
+        help="how the robot senses: exactly (ideal) or by a simulated laser scan through the "
+        "tracker (scan); default: the scenario's [sensor] table, else ideal",
+    )  # fmt: skip
 
 
 def resolve_scenario(text: str) -> Path:
@@ -188,7 +198,9 @@ def check_output_path(option: str, value: str | None, suffixes: tuple[str, ...])
 def run(args: argparse.Namespace) -> int:
     check_output_path("--plot", args.plot, (".png", ".svg", ".pdf"))
     check_output_path("--animate", args.animate, (".gif",))
-    scenario = load(args.scenario)
+    from sim.scenario import with_sensor
+
+    scenario = with_sensor(load(args.scenario), args.sensor)
     warm_up()
     if scenario.is_fleet:
         from antnav.fleet_command import run_fleet

@@ -137,6 +137,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--ros-domain", type=int, metavar="N", help="ROS domain id for --ros2 (default 0)"
     )
     parser.add_argument(
+        "--sensor", choices=("ideal", "scan"),
+        help="the simulated robot's sensor: exact (ideal) or a laser scan through the tracker",
+    )  # fmt: skip
+    parser.add_argument(
         "--foxglove", nargs="?", type=int, const=8765, metavar="PORT",
         help="serve the run live to Foxglove on ws://127.0.0.1:PORT (default 8765; needs "
         "the viz extra): python -m services.viz",
@@ -175,6 +179,7 @@ def service_arguments(
             *clock,
             *([] if _keeps_running(args) else ["--until-done"]),
             *(["--no-scenario-goal"] if args.no_goal else []),
+            *(["--sensor", args.sensor] if getattr(args, "sensor", None) else []),
             "--missions",
             str(args.missions),
         ],

@@ -20,7 +20,7 @@ import numpy as np
 
 from antnav.navigation import NavigationOutcome, navigate
 from sim.random_scenarios import random_scenario
-from sim.scenario import SCENARIO_DIR, load_scenario
+from sim.scenario import SCENARIO_DIR, load_scenario, with_sensor
 
 VARIANTS = ("improved", "traditional")
 
@@ -30,9 +30,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--map", default="paper-20x20-dynamic", help="a shipped scenario's name")
     parser.add_argument("--count", type=int, default=40)
     parser.add_argument("--first", type=int, default=0, help="the first scenario number k")
+    parser.add_argument("--sensor", choices=("ideal", "scan"), help="default: the scenario's")
     args = parser.parse_args(argv)
 
-    base = load_scenario(SCENARIO_DIR / f"{args.map}.toml")
+    base = with_sensor(load_scenario(SCENARIO_DIR / f"{args.map}.toml"), args.sensor)
     runs: dict[str, list[NavigationOutcome]] = defaultdict(list)
     for k in range(args.first, args.first + args.count):
         scenario = random_scenario(base, k)
@@ -45,7 +46,10 @@ def main(argv: list[str] | None = None) -> int:
                 f"{outcome.trajectory_length_m:.1f} m, {outcome.reason}",
                 flush=True,
             )
-    print(f"\n{args.count} random scenarios on {args.map} (k = {args.first}…):\n")
+    sensing = base.sensor.kind
+    print(
+        f"\n{args.count} random scenarios on {args.map} (k = {args.first}…), {sensing} sensing:\n"
+    )
     print("| planner | reached | collisions | stuck / time limit | length (m) | time to goal (s) |")
     print("|---|---|---|---|---|---|")
     for variant in VARIANTS:

@@ -44,6 +44,8 @@ class ScanConfig:
     stale_s: float = 0.6
     confirm_scans: int = 3
     moving_mps: float = 0.12
+    max_mps: float = 3.0
+    """A track estimated faster than this was a bad association: it starts over."""
 
 
 @dataclass(frozen=True)
@@ -93,13 +95,15 @@ def scan_points(scan: Scan, x: float, y: float, theta: float) -> np.ndarray:
 
 def unexplained(points: np.ndarray, grid: OccupancyGrid, within_m: float) -> np.ndarray:
     """The points on the map farther than ``within_m`` from every blocked cell of ``grid``
-    (a point off the map is outside antnav's world: dropped)."""
+    and from its edge (the edge bounds antnav's world like a wall; a point beyond it is
+    outside that world: dropped)."""
     if points.shape[0] == 0:
         return points
     low_x, low_y = grid.origin_xy_m
+    high_x, high_y = low_x + grid.cols * grid.cell_size_m, low_y + grid.rows * grid.cell_size_m
     keep = (
-        (points[:, 0] >= low_x) & (points[:, 0] < low_x + grid.cols * grid.cell_size_m)
-        & (points[:, 1] >= low_y) & (points[:, 1] < low_y + grid.rows * grid.cell_size_m)
+        (points[:, 0] >= low_x + within_m) & (points[:, 0] <= high_x - within_m)
+        & (points[:, 1] >= low_y + within_m) & (points[:, 1] <= high_y - within_m)
     )  # fmt: skip
     for dx in (-within_m, 0.0, within_m):
         for dy in (-within_m, 0.0, within_m):
@@ -189,6 +193,9 @@ class ScanTracker:
         track.x, track.y = px + cfg.alpha * rx, py + cfg.alpha * ry
         track.vx += cfg.beta * rx / dt
         track.vy += cfg.beta * ry / dt
+        if math.hypot(track.vx, track.vy) > cfg.max_mps:
+            track.vx = track.vy = 0.0
+            track.scans = 0  # counted again from this scan on
         track.radius_m = _radius(points, centre[0], centre[1], self.grid.cell_size_m)
         track.seen_s = now_s
         track.scans += 1

@@ -177,6 +177,11 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="K",
         help="start the moving obstacles at random phases (sim.scenario.randomized_phases)",
     )
+    parser.add_argument(
+        "--sensor", choices=("ideal", "scan"),
+        help="the robot's sensor: exact (ideal) or a simulated laser scan through the tracker "
+        "(scan, sim/scan_sensor.py); default: the scenario's [sensor] table",
+    )  # fmt: skip
     add_bus_arguments(parser)
     return parser
 
@@ -288,11 +293,11 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 def _setup(args: argparse.Namespace) -> tuple[BusOptions, object]:
     """Bus options and the scenario, every problem found now, as one line."""
-    from sim.scenario import build_fleet, build_world, randomized_phases
+    from sim.scenario import build_fleet, build_world, randomized_phases, with_sensor
     from sim.shipped import load_named_scenario
 
     options = options_from_args(args)
-    scenario = load_named_scenario(args.scenario)
+    scenario = with_sensor(load_named_scenario(args.scenario), args.sensor)
     if args.phase_seed is not None:
         scenario = randomized_phases(scenario, args.phase_seed)
     if scenario.is_fleet:

@@ -43,7 +43,8 @@ from common.messages import (
     VelocityCommand,
     sensed_to_msg,
 )
-from common.obstacles import MovingObstacleEstimate
+from common.obstacles import MovingObstacleEstimate, SensedObstacles
+from sim.scan_sensor import ScanSensor, ScanSettings
 from sim.scenario import Scenario, build_world
 from sim.world import World
 
@@ -109,10 +110,16 @@ class SimulatorCore:
     world_steps: int = field(init=False, default=0)
     """Steps of the world over all its missions (``steps`` counts this mission's)."""
     _mission_began_s: float = field(init=False, default=0.0)
+    _scanned: tuple[int, SensedObstacles] | None = field(init=False, default=None)
 
     def __post_init__(self) -> None:
         self.world = build_world(self.scenario)
         self._mission_began_s = self.world.time_s
+        spec = self.scenario.sensor
+        self._scan: ScanSensor | None = None
+        if spec.kind == "scan":
+            settings = ScanSettings(beams=spec.beams, noise_m=spec.noise_m)
+            self._scan = ScanSensor(self.world.static_grid, settings, self.scenario.seed)
 
     def begin_mission(self, goal_id: str) -> None:
         """A new mission (goal) in the same world, from where the robot is now: the
@@ -211,13 +218,22 @@ class SimulatorCore:
         pose = world.pose
         stamp = Time.from_seconds(world.time_s)
         return TickMessages(
-            sensed=sensed_to_msg(world.sense(), k),
+            sensed=sensed_to_msg(self._sensed(k), k),
             ground_truth=self.ground_truth(),
             clock=ClockTick(stamp=stamp, tick=k, mode=self.mode),
             odometry=Odometry(
                 stamp=stamp, tick=k, x=pose.x, y=pose.y, theta=pose.theta, v=pose.v, w=pose.w
             ),
         )
+
+    def _sensed(self, tick: int) -> SensedObstacles:
+        """The reading of ``tick``: the ideal sensor's, or the scan's through the tracker
+        (taken once per tick: a re-sent tick repeats it, the tracker steps once)."""
+        if self._scan is None:
+            return self.world.sense()
+        if self._scanned is None or self._scanned[0] != tick:
+            self._scanned = (tick, self._scan.sense(self.world))
+        return self._scanned[1]
 
     def ground_truth(self) -> GroundTruth:
         """The world's truth now (also after the mission, for the final pose)."""

@@ -81,6 +81,7 @@ from sim.scenario.file_format import (
     PositiveFloat,
     RobotSpec,
     Scenario,
+    SensorSpec,
     StartSpec,
 )
 from sim.scenario.limits import MAX_CONTROL_PERIOD_S, MAX_ROBOT_LIMIT, MAX_SEED, MAX_TICKS
@@ -94,6 +95,7 @@ from sim.scenario.world_building import (
     randomized_phases,
     start_cell,
     start_pose,
+    with_sensor,
 )
 
 __all__ = [
@@ -113,6 +115,7 @@ __all__ = [
     "RobotSpec",
     "Scenario",
     "ScenarioError",
+    "SensorSpec",
     "StartSpec",
     "build_fleet",
     "build_world",
@@ -125,4 +128,5 @@ __all__ = [
     "start_cell",
     "start_pose",
     "validate_scenario",
+    "with_sensor",
 ]

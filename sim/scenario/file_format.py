@@ -91,6 +91,16 @@ class MovingObstacleSpec(msgspec.Struct, frozen=True, forbid_unknown_fields=True
     phase_s: float = 0.0
 
 
+class SensorSpec(msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_only=True):
+    """``[sensor]``: ``ideal`` (the appeared cells and moving obstacles in range, exactly)
+    or ``scan`` (a simulated laser scan through the tracker, :mod:`sim.scan_sensor`);
+    its range is ``detection_radius_m``."""
+
+    kind: Literal["ideal", "scan"] = "ideal"
+    beams: Annotated[int, msgspec.Meta(ge=8, le=4096)] = 360
+    noise_m: Annotated[float, msgspec.Meta(ge=0.0, le=1.0)] = 0.01
+
+
 class Scenario(msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_only=True):
     """One scenario file.  ``seed`` is for the planners (the world itself is deterministic)."""
 
@@ -104,6 +114,7 @@ class Scenario(msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_only=
     robot: RobotLimits = msgspec.field(default_factory=RobotLimits)
     detection_radius_m: PositiveFloat = DEFAULT_DETECTION_RADIUS_M
     control_period_s: PositiveFloat = CONTROL_PERIOD_S
+    sensor: SensorSpec = msgspec.field(default_factory=SensorSpec)
     added_cells: list[AddedCellsSpec] = []
     moving_obstacles: list[MovingObstacleSpec] = []
     seed: Annotated[int, msgspec.Meta(ge=0, le=MAX_SEED)] = 0

@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 
+import msgspec
 import numpy as np
 
 from common.grid import Cell, OccupancyGrid
@@ -55,6 +56,14 @@ def moving_obstacles(scenario: Scenario, grid: OccupancyGrid) -> list[MovingObst
             )
         )
     return built
+
+
+def with_sensor(scenario: Scenario, kind: str | None) -> Scenario:
+    """``scenario`` with its ``[sensor] kind`` set to ``kind`` (None: as the file says)."""
+    if kind is None or kind == scenario.sensor.kind:
+        return scenario
+    sensor = msgspec.structs.replace(scenario.sensor, kind=kind)
+    return msgspec.structs.replace(scenario, sensor=sensor)
 
 
 def randomized_phases(scenario: Scenario, seed: int) -> Scenario:
