@@ -24,6 +24,7 @@ def build_parser() -> argparse.ArgumentParser:
         demo_command,
         dynamic_experiment,
         experiment_command,
+        export_command,
         fleet_experiment,
         goal_command,
         inspect_command,
@@ -54,6 +55,7 @@ def build_parser() -> argparse.ArgumentParser:
     for name, module, text in (
         ("inspect", inspect_command, "summarise an MCAP recording (also a crashed one)"),
         ("replay", replay_command, "republish a recording onto Zenoh"),
+        ("export", export_command, "write a recording's standard-typed topics as a ROS 2 bag"),
         ("up", up_command, "start every service as its own process and run a mission"),
         ("goal", goal_command, "send a running deployment a goal (or --cancel it)"),
         ("config", config_command, "print or check the local planner's configuration"),

@@ -46,6 +46,12 @@ def _store() -> Any:
     return get_typestore(Stores.ROS2_JAZZY)
 
 
+def typestore() -> Any:
+    """The type store the encoders here use (rosbags' bundled ROS 2 Jazzy types): what a
+    writer of bags needs to register these types' definitions and hashes."""
+    return _store()
+
+
 def type_hash(typename: str) -> str:
     """The type's RIHS01 hash, as rmw_zenoh puts it in keys and tokens."""
     return str(_store().hash_rihs01(typename))
@@ -323,5 +329,6 @@ __all__ = [
     "encode_twist",
     "encode_twist_stamped",
     "type_hash",
+    "typestore",
     "yaw_of",
 ]
