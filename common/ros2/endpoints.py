@@ -43,7 +43,6 @@ class RosPublisher:
         self.published = 0
         self._gid = _gid(token)
         self._lock = threading.Lock()
-        self._token = session.liveliness().declare_token(token)
         if latched:
             from zenoh.ext import CacheConfig, declare_advanced_publisher
 
@@ -56,6 +55,8 @@ class RosPublisher:
             self._publisher = session.declare_publisher(
                 key, congestion_control=zenoh.CongestionControl.DROP
             )
+        # the token after the publisher, as rmw_zenoh does: a peer that sees it may publish
+        self._token = session.liveliness().declare_token(token)
 
     def publish(self, cdr: bytes) -> None:
         with self._lock:
@@ -82,7 +83,6 @@ class RosSubscription:
         self.key = key
         self.received = 0
         self._handler = handler
-        self._token = session.liveliness().declare_token(token)
         if latched:
             from zenoh.ext import HistoryConfig, declare_advanced_subscriber
 
@@ -94,6 +94,7 @@ class RosSubscription:
             )  # fmt: skip
         else:
             self._subscriber = session.declare_subscriber(key, self._on_sample)
+        self._token = session.liveliness().declare_token(token)  # once it can receive
 
     def _on_sample(self, sample: zenoh.Sample) -> None:
         if sample.kind != zenoh.SampleKind.PUT:
