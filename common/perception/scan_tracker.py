@@ -12,11 +12,10 @@ A real robot has no "sensed obstacles" topic.  Per scan (:meth:`ScanTracker.upda
    is predicted now (constant velocity); a matched track's position and velocity follow
    an α–β filter, an unmatched cluster starts a track, a track unseen for ``stale_s``
    is dropped;
-5. out: a track seen ``confirm_scans`` times is a moving disc with its estimated
-   velocity, until it has stood still (below ``moving_mps``) for ``static_scans`` scans
-   in a row: then its latest points' cells become blocked cells (an obstacle that
-   appeared after planning); a young track is reported as a disc at rest, so nothing is
-   driven into before it is confirmed.
+5. out: a track seen ``confirm_scans`` times that moves (≥ ``moving_mps``) is a moving
+   disc with its velocity; one that has stood still that long becomes blocked cells (the
+   cells of its latest points: an obstacle that appeared after planning); a young track
+   is reported as a disc at rest, so nothing is driven into before it is confirmed.
 
 Pure Python over a few hundred beams: no kernel.  Deterministic (no random choice).
 """
@@ -44,9 +43,6 @@ class ScanConfig:
     beta: float = 0.3
     stale_s: float = 0.6
     confirm_scans: int = 3
-    static_scans: int = 10
-    """Scans a track must stand still (below ``moving_mps``) to become blocked cells: a
-    moving obstacle that stops for a moment (one that turns back) must not."""
     moving_mps: float = 0.12
     max_mps: float = 3.0
     """A track estimated faster than this was a bad association: it starts over."""
@@ -75,8 +71,6 @@ class Track:
     vx: float = 0.0
     vy: float = 0.0
     scans: int = 1
-    still_scans: int = 0
-    """Consecutive scans it has stood still."""
     points: np.ndarray = field(default_factory=lambda: np.empty((0, 2)))
 
 
@@ -152,7 +146,7 @@ class ScanTracker:
         moving: list[MovingObstacleEstimate] = []
         for track in self.tracks:
             confirmed = track.scans >= cfg.confirm_scans
-            if confirmed and track.still_scans >= cfg.static_scans:
+            if confirmed and math.hypot(track.vx, track.vy) < cfg.moving_mps:
                 self._block(track.points)
                 continue
             vx, vy = (track.vx, track.vy) if confirmed else (0.0, 0.0)
@@ -205,8 +199,6 @@ class ScanTracker:
         track.radius_m = _radius(points, centre[0], centre[1], self.grid.cell_size_m)
         track.seen_s = now_s
         track.scans += 1
-        still = math.hypot(track.vx, track.vy) < cfg.moving_mps
-        track.still_scans = track.still_scans + 1 if still else 0
         track.points = points
 
     def _block(self, points: np.ndarray) -> None:

@@ -56,18 +56,18 @@ def test_the_maps_walls_are_explained_and_a_box_is_not() -> None:
     assert len(clusters(points, 0.3)) == 1
 
 
-def test_a_standing_obstacle_becomes_blocked_cells_once_it_has_stood_still_long_enough() -> None:
+def test_a_standing_obstacle_becomes_blocked_cells_after_it_is_confirmed() -> None:
     grid = walled()
     tracker = ScanTracker(grid)
-    pose = (2.0, 4.0, 0.0)
-    scan = cast([(4.0, 4.0, 0.3)], grid, pose)
-    readings = [tracker.update(scan, pose, 0.1 * k) for k in range(tracker.config.static_scans + 1)]
-    for young in readings[:2]:
-        assert young.cells == [] and len(young.moving) == 1  # a disc at rest
-        assert (young.moving[0].vx, young.moving[0].vy) == (0.0, 0.0)
-    assert readings[-2].cells == [] and readings[-2].moving  # still a disc, not yet cells
-    assert readings[-1].moving == []
-    assert grid.xy_to_cell(3.75, 4.0) in readings[-1].cells
+    for k in range(2):
+        sensed = tracker.update(
+            cast([(4.0, 4.0, 0.3)], grid, (2.0, 4.0, 0.0)), (2.0, 4.0, 0.0), 0.1 * k
+        )
+        assert sensed.cells == [] and len(sensed.moving) == 1  # young: a disc at rest
+        assert (sensed.moving[0].vx, sensed.moving[0].vy) == (0.0, 0.0)
+    sensed = tracker.update(cast([(4.0, 4.0, 0.3)], grid, (2.0, 4.0, 0.0)), (2.0, 4.0, 0.0), 0.2)
+    assert sensed.moving == []
+    assert grid.xy_to_cell(3.75, 4.0) in sensed.cells
 
 
 def test_a_moving_disc_is_tracked_with_its_velocity() -> None:

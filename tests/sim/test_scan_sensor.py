@@ -80,10 +80,10 @@ def test_a_bad_sensor_kind_names_the_field() -> None:
 
 def test_an_appeared_wall_is_sensed_as_blocked_cells_once_the_tracker_confirms_it() -> None:
     core = SimulatorCore(parse_scenario(SCENARIO))
-    readings = [core._sensed(k) for k in range(12)]  # the world stands still: same scan
+    readings = [core._sensed(k) for k in range(4)]  # the world stands still: same scan
     assert readings[0].cells == [] and readings[0].moving  # first seen: a disc at rest
     assert set(readings[-1].cells) <= {(2, 4), (3, 4)} and readings[-1].cells
-    assert core._sensed(11) is readings[-1]  # a re-sent tick is the same reading
+    assert core._sensed(3) is readings[-1]  # a re-sent tick is the same reading
 
 
 def test_the_same_seed_gives_the_same_noisy_readings() -> None:
