@@ -33,3 +33,5 @@ class SensedObstacles(msgspec.Struct, frozen=True):
     time_s: float
     cells: list[tuple[int, int]]
     moving: list[MovingObstacleEstimate]
+    cleared: list[tuple[int, int]] = []
+    """Cells seen free again (see :class:`common.messages.SensedObstaclesMsg`)."""

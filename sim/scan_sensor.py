@@ -91,7 +91,9 @@ class ScanSensor:
             ranges = ranges + self._rng.normal(0.0, settings.noise_m, ranges.shape)
         scan = Scan(-math.pi, 2.0 * math.pi / settings.beams, settings.range_min_m, range_m, ranges)
         sensed = self.tracker.update(scan, (pose.x, pose.y, pose.theta), world.time_s)
-        return SensedObstacles(time_s=world.time_s, cells=sensed.cells, moving=sensed.moving)
+        return SensedObstacles(
+            time_s=world.time_s, cells=sensed.cells, moving=sensed.moving, cleared=sensed.cleared
+        )
 
 
 __all__ = ["ScanSensor", "ScanSettings", "cast_ranges"]

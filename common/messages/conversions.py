@@ -111,6 +111,7 @@ def sensed_to_msg(sensed: SensedObstacles, tick: int) -> SensedObstaclesMsg:
             MovingObstacle(id=o.id, x=o.x, y=o.y, vx=o.vx, vy=o.vy, shape=o.shape, size_m=o.size_m)
             for o in sensed.moving
         ],
+        cleared=[(int(r), int(c)) for r, c in sensed.cleared],
     )
 
 
@@ -125,4 +126,5 @@ def msg_to_sensed(msg: SensedObstaclesMsg) -> SensedObstacles:
             )
             for o in msg.moving
         ],
+        cleared=[(r, c) for r, c in msg.cleared],
     )

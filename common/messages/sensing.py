@@ -60,7 +60,11 @@ class MovingObstacle(msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw
 
 
 class SensedObstaclesMsg(msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_only=True):
-    """One sensor reading: blocked cells not on the known map, and moving obstacles in range."""
+    """One sensor reading: blocked cells not on the known map, and moving obstacles in range.
+
+    ``cleared``: cells a sensor that can see through free space (a laser scan) saw free
+    again: no longer blocked, though an earlier reading said so (the ideal sensor never
+    clears: the paper's appeared cells stay)."""
 
     SCHEMA: ClassVar[str] = "antnav.SensedObstacles"
     VERSION: ClassVar[int] = 1
@@ -69,3 +73,4 @@ class SensedObstaclesMsg(msgspec.Struct, frozen=True, forbid_unknown_fields=True
     tick: Count
     cells: CellList
     moving: list[MovingObstacle]
+    cleared: CellList = []

@@ -15,7 +15,11 @@ A real robot has no "sensed obstacles" topic.  Per scan (:meth:`ScanTracker.upda
 5. out: a track seen ``confirm_scans`` times that moves (≥ ``moving_mps``) is a moving
    disc with its velocity; one that has stood still that long becomes blocked cells (the
    cells of its latest points: an obstacle that appeared after planning); a young track
-   is reported as a disc at rest, so nothing is driven into before it is confirmed.
+   is reported as a disc at rest, so nothing is driven into before it is confirmed;
+6. a blocked cell whose middle a beam crosses half a cell or more before the beam's end is
+   seen free: it is no longer blocked and is reported in ``cleared`` for as long as it is
+   seen free, so an obstacle caught slow does not wall the robot in for good (Nav2's
+   obstacle layer clears by ray tracing the same way).
 
 Pure Python over a few hundred beams: no kernel.  Deterministic (no random choice).
 """
@@ -80,6 +84,8 @@ class Sensed:
 
     cells: list[tuple[int, int]]
     moving: list[MovingObstacleEstimate]
+    cleared: list[tuple[int, int]] = field(default_factory=list)
+    """Cells this tracker blocked once that the scan now sees through (step 6)."""
 
 
 def scan_points(scan: Scan, x: float, y: float, theta: float) -> np.ndarray:
@@ -135,6 +141,7 @@ class ScanTracker:
         self.tracks: list[Track] = []
         self._next_id = 0
         self._blocked: set[tuple[int, int]] = set()
+        self._ever_blocked: set[tuple[int, int]] = set()
 
     def update(self, scan: Scan, pose: tuple[float, float, float], now_s: float) -> Sensed:
         """Take one scan taken at ``pose`` (x, y, θ) at ``now_s``; what it adds."""
@@ -143,17 +150,40 @@ class ScanTracker:
         found = clusters(points, cfg.cluster_gap_m)
         self._match(found, now_s)
         self.tracks = [t for t in self.tracks if now_s - t.seen_s <= cfg.stale_s]
+        seen_free = self._seen_free(scan, pose) if self._ever_blocked else set()
+        self._blocked -= seen_free
         moving: list[MovingObstacleEstimate] = []
         for track in self.tracks:
             confirmed = track.scans >= cfg.confirm_scans
-            if confirmed and math.hypot(track.vx, track.vy) < cfg.moving_mps:
+            slow = math.hypot(track.vx, track.vy) < cfg.moving_mps
+            if confirmed and slow and track.seen_s == now_s:  # seen now: its points are now
                 self._block(track.points)
                 continue
             vx, vy = (track.vx, track.vy) if confirmed else (0.0, 0.0)
             moving.append(
                 MovingObstacleEstimate(track.id, track.x, track.y, vx, vy, "disc", track.radius_m)
             )
-        return Sensed(sorted(self._blocked), moving)
+        cleared = sorted((seen_free & self._ever_blocked) - self._blocked)
+        return Sensed(sorted(self._blocked), moving, cleared)
+
+    def _seen_free(self, scan: Scan, pose: tuple[float, float, float]) -> set[tuple[int, int]]:
+        """The cells whose middle a beam crosses at least half a cell before its end (its
+        hit, or its range when it hit nothing): nothing stands there now."""
+        grid, cell = self.grid, self.grid.cell_size_m
+        x, y, theta = pose
+        ranges = np.asarray(scan.ranges_m, dtype=np.float64)
+        ends = np.where(np.isfinite(ranges) & (ranges < scan.range_max_m), ranges, scan.range_max_m)
+        angles = theta + scan.angle_min_rad + scan.angle_increment_rad * np.arange(ranges.size)
+        steps = np.arange(1, int(scan.range_max_m / (0.25 * cell)) + 1) * (0.25 * cell)
+        before = steps[None, :] <= ends[:, None] - 0.5 * cell
+        xs = (x + np.cos(angles)[:, None] * steps[None, :])[before]
+        ys = (y + np.sin(angles)[:, None] * steps[None, :])[before]
+        fx = (xs - grid.origin_xy_m[0]) / cell
+        fy = (ys - grid.origin_xy_m[1]) / cell
+        middle = (np.abs(fx - np.floor(fx) - 0.5) <= 0.3) & (np.abs(fy - np.floor(fy) - 0.5) <= 0.3)
+        cols = np.floor(fx[middle]).astype(np.int64)
+        rows = grid.rows - 1 - np.floor(fy[middle]).astype(np.int64)
+        return {(int(r), int(c)) for r, c in zip(rows, cols, strict=True)} & self._ever_blocked
 
     def _match(self, found: Sequence[np.ndarray], now_s: float) -> None:
         cfg = self.config
@@ -206,6 +236,7 @@ class ScanTracker:
             cell = self.grid.xy_to_cell(float(x), float(y))
             if self.grid.contains(cell) and not self.grid.blocked[cell]:
                 self._blocked.add(cell)
+                self._ever_blocked.add(cell)
 
 
 def _radius(points: np.ndarray, cx: float, cy: float, cell_size_m: float) -> float:

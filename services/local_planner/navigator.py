@@ -257,13 +257,16 @@ class Navigator:
         return initial_heading(start_xy, (float(first[0]), float(first[1])))
 
     def observe(self, sensed: SensedObstacles) -> bool:
-        """Merge a sensor reading; True when new cells block the remaining global path."""
+        """Merge a sensor reading (its new cells blocked, its cleared ones freed); True when
+        new cells block the remaining global path."""
         new_cells = [tuple(c) for c in sensed.cells if tuple(c) not in self.sensed_cells]
-        if not new_cells:
+        freed = [tuple(c) for c in sensed.cleared if tuple(c) in self.sensed_cells]
+        if not new_cells and not freed:
             return False
+        self.sensed_cells.difference_update(freed)
         self.sensed_cells.update(new_cells)  # type: ignore[arg-type]
         self.known_grid = self.static_grid.with_blocked(sorted(self.sensed_cells))
-        return self._remaining_path_blocked()
+        return bool(new_cells) and self._remaining_path_blocked()
 
     def _remaining_path_blocked(self) -> bool:
         if self._tracker is None:

@@ -122,10 +122,11 @@ class RobotBase:
         now_s = now - self._started
         stamp = Time.from_seconds(now_s)
         cells: list[tuple[int, int]] = []
+        cleared: list[tuple[int, int]] = []
         moving: list[MovingObstacle] = []
         if scan is not None and tracker is not None:
             sensed = tracker.update(scan.scan, (odom.x, odom.y, odom.theta), now_s)
-            cells = sensed.cells
+            cells, cleared = sensed.cells, sensed.cleared
             for o in sensed.moving:
                 try:
                     disc = MovingObstacle(
@@ -141,7 +142,10 @@ class RobotBase:
         except ValueError as err:  # off any map antnav can hold, or an absurd speed
             self.core.refuse("odom", "implausible", str(err))
             return
-        self._sensed.publish(SensedObstaclesMsg(stamp=stamp, tick=tick, cells=cells, moving=moving))
+        reading = SensedObstaclesMsg(
+            stamp=stamp, tick=tick, cells=cells, moving=moving, cleared=cleared
+        )
+        self._sensed.publish(reading)
         self._clock.publish(ClockTick(stamp=stamp, tick=tick, mode="realtime"))
         self._odom.publish(pose)
 

@@ -91,3 +91,34 @@ def test_a_track_unseen_for_a_while_is_dropped() -> None:
     assert tracker.tracks
     tracker.update(cast([], grid, pose), pose, 1.0)
     assert tracker.tracks == []
+
+
+def test_cells_a_later_scan_sees_through_are_cleared() -> None:
+    grid = walled()
+    tracker = ScanTracker(grid)
+    pose = (2.0, 4.0, 0.0)
+    for k in range(4):  # a box stands long enough to become cells
+        sensed = tracker.update(cast([(4.0, 4.0, 0.3)], grid, pose), pose, 0.1 * k)
+    blocked = set(sensed.cells)
+    assert blocked and sensed.cleared == []
+    for k in range(4, 6):  # it is gone: the beams pass where it stood
+        sensed = tracker.update(cast([], grid, pose), pose, 0.1 * k)
+    assert sensed.cells == []
+    assert set(sensed.cleared) == blocked  # said again while it is seen free
+
+
+def test_the_navigator_frees_cleared_cells() -> None:
+    from common.obstacles import SensedObstacles
+    from services.local_planner.navigator import Navigator
+
+    assert hasattr(Navigator, "observe")
+    grid = walled()
+    navigator = Navigator.__new__(Navigator)  # only the sensed-cell bookkeeping is used
+    navigator.static_grid = grid
+    navigator.sensed_cells = set()
+    navigator.known_grid = grid
+    navigator._tracker = None
+    navigator.observe(SensedObstacles(time_s=0.0, cells=[(5, 5)], moving=[]))
+    assert navigator.known_grid.blocked[5, 5]
+    navigator.observe(SensedObstacles(time_s=0.1, cells=[], moving=[], cleared=[(5, 5)]))
+    assert not navigator.known_grid.blocked[5, 5] and navigator.sensed_cells == set()
