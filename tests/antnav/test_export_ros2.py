@@ -49,6 +49,7 @@ SINGLE_TOPICS = {
     "/odom": (f"{NS}/robot/odom", types.ODOMETRY),
     "/plan": (f"{NS}/robot/global_path", types.PATH),
     "/local_plan": (f"{NS}/robot/local_plan", types.PATH),
+    "/goal_pose": (f"{NS}/robot/goal", types.POSE_STAMPED),
 }
 """The bag's topics from recordings/sample-small.mcap → (recorded key, ROS 2 type)."""
 
