@@ -7,7 +7,7 @@ A real robot has no "sensed obstacles" topic.  Per scan (:meth:`ScanTracker.upda
 2. a point within ``explained_m`` of a blocked cell of the static map is the map itself;
    the others are *unexplained*;
 3. unexplained points of consecutive beams closer than ``cluster_gap_m`` form a
-   cluster: its centroid and radius (the farthest point from it plus half a cell);
+   cluster: the disc it outlines (:func:`disc_fit`: a scan sees an obstacle's near side);
 4. clusters are matched to tracks, nearest first, within ``gate_m`` of where the track
    is predicted now (constant velocity); a matched track's position and velocity follow
    an α–β filter, an unmatched cluster starts a track, a track unseen for ``stale_s``
@@ -148,7 +148,7 @@ class ScanTracker:
         cfg = self.config
         points = unexplained(scan_points(scan, *pose), self.grid, cfg.explained_m)
         found = clusters(points, cfg.cluster_gap_m)
-        self._match(found, now_s)
+        self._match(found, now_s, pose)
         self.tracks = [t for t in self.tracks if now_s - t.seen_s <= cfg.stale_s]
         seen_free = self._seen_free(scan, pose) if self._ever_blocked else set()
         self._blocked -= seen_free
@@ -185,9 +185,12 @@ class ScanTracker:
         rows = grid.rows - 1 - np.floor(fy[middle]).astype(np.int64)
         return {(int(r), int(c)) for r, c in zip(rows, cols, strict=True)} & self._ever_blocked
 
-    def _match(self, found: Sequence[np.ndarray], now_s: float) -> None:
+    def _match(
+        self, found: Sequence[np.ndarray], now_s: float, pose: tuple[float, float, float]
+    ) -> None:
         cfg = self.config
-        centres = [(float(c[:, 0].mean()), float(c[:, 1].mean())) for c in found]
+        fits = [disc_fit(c, pose[0], pose[1]) for c in found]
+        centres = [(cx, cy) for cx, cy, _ in fits]
         pairs = []
         for t_index, track in enumerate(self.tracks):
             dt = now_s - track.seen_s
@@ -203,20 +206,21 @@ class ScanTracker:
                 continue
             used_tracks.add(t_index)
             used_clusters.add(c_index)
-            self._follow(self.tracks[t_index], centres[c_index], found[c_index], now_s)
+            self._follow(self.tracks[t_index], fits[c_index], found[c_index], now_s)
         for c_index, (cx, cy) in enumerate(centres):
             if c_index not in used_clusters:
-                radius = _radius(found[c_index], cx, cy, self.grid.cell_size_m)
+                radius = fits[c_index][2]
                 self.tracks.append(
                     Track(self._next_id, cx, cy, radius, now_s, points=found[c_index])
                 )
                 self._next_id += 1
 
     def _follow(
-        self, track: Track, centre: tuple[float, float], points: np.ndarray, now_s: float
+        self, track: Track, fit: tuple[float, float, float], points: np.ndarray, now_s: float
     ) -> None:
-        """The α–β filter's step for a track matched to a cluster centred at ``centre``."""
+        """The α–β filter's step for a track matched to a cluster outlining ``fit`` (x, y, r)."""
         cfg = self.config
+        centre = fit[:2]
         dt = max(now_s - track.seen_s, 1e-3)
         px, py = track.x + track.vx * dt, track.y + track.vy * dt
         rx, ry = centre[0] - px, centre[1] - py
@@ -226,7 +230,7 @@ class ScanTracker:
         if math.hypot(track.vx, track.vy) > cfg.max_mps:
             track.vx = track.vy = 0.0
             track.scans = 0  # counted again from this scan on
-        track.radius_m = _radius(points, centre[0], centre[1], self.grid.cell_size_m)
+        track.radius_m = fit[2]
         track.seen_s = now_s
         track.scans += 1
         track.points = points
@@ -239,9 +243,20 @@ class ScanTracker:
                 self._ever_blocked.add(cell)
 
 
-def _radius(points: np.ndarray, cx: float, cy: float, cell_size_m: float) -> float:
-    spread = float(np.hypot(points[:, 0] - cx, points[:, 1] - cy).max()) if points.size else 0.0
-    return spread + 0.5 * cell_size_m
+def disc_fit(points: np.ndarray, sensor_x: float, sensor_y: float) -> tuple[float, float, float]:
+    """The disc (x, y, radius) a cluster of points seen from (sensor_x, sensor_y) outlines.
+
+    A scan sees the near side of an obstacle: an arc of a disc of radius R has its centroid
+    about 2R/π nearer the sensor than the centre, and its points about R from that centroid.
+    So the radius is the points' spread from their centroid (plus 5 cm: the beams' spacing
+    and noise), and the centre the centroid moved 2/π of it away from the sensor."""
+    cx, cy = float(points[:, 0].mean()), float(points[:, 1].mean())
+    spread = float(np.hypot(points[:, 0] - cx, points[:, 1] - cy).max())
+    away = math.hypot(cx - sensor_x, cy - sensor_y)
+    if away > 1e-9:
+        shift = (2.0 / math.pi) * spread / away
+        cx, cy = cx + shift * (cx - sensor_x), cy + shift * (cy - sensor_y)
+    return cx, cy, spread + 0.05
 
 
 __all__ = [

@@ -9,6 +9,7 @@ import sys
 import time
 
 import pytest
+from websockets.exceptions import ConnectionClosed
 from websockets.sync.client import connect
 
 from common.bus import free_tcp_port
@@ -46,6 +47,8 @@ def test_a_client_sees_the_grid_and_at_least_five_scene_frames_a_second() -> Non
                     message = ws.recv(timeout=1.0)
                 except TimeoutError:
                     continue
+                except ConnectionClosed:  # the run ended and stopped the viewer
+                    break
                 if isinstance(message, str):
                     op = json.loads(message)
                     for channel in op.get("channels", []) if op.get("op") == "advertise" else []:
