@@ -28,6 +28,7 @@ import argparse
 import contextlib
 import logging
 import os
+import time
 from collections.abc import Callable, Sequence
 from typing import Any
 
@@ -69,6 +70,7 @@ from services.ros2_bridge.core import BridgeCore
 SERVICE = "ros2_bridge"
 STATUS_WAIT_S = 0.5
 MAP_QUERY_S = 2.0
+NO_MAP_WARNING_S = 10.0
 ROS_TOPICS = {
     "cmd_vel": "/cmd_vel", "plan": "/plan", "local_plan": "/local_plan", "goal_pose": "/goal_pose",
     "map": "/map", "odom": "/odom", "scan": "/scan",
@@ -250,8 +252,21 @@ def run(args: argparse.Namespace, prepared: tuple[BusOptions, int, dict[str, str
                 ", ".join(f"{k} → {v}" for k, v in names.items()),
             )  # fmt: skip
             status.set_state("ready")
+            began = time.monotonic()
+            warned = 0
             while not shutdown.wait(STATUS_WAIT_S):
-                pass
+                waited = time.monotonic() - began
+                if (
+                    base is not None
+                    and not base.has_map
+                    and waited >= (warned + 1) * NO_MAP_WARNING_S
+                ):
+                    warned += 1
+                    log.warning(
+                        "no %s after %.0f s: a transient-local map publisher must keep its last "
+                        "sample for late subscribers (rmw_zenoh does), or publish it again",
+                        names["map"], waited,
+                    )  # fmt: skip
         for subscriber in subscribers:
             subscriber.undeclare()
         if base is not None:

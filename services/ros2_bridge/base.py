@@ -74,6 +74,11 @@ class RobotBase:
         self._map_key = topics.map
         self._queryable = session.declare_queryable(topics.map, self._on_query, complete=True)
 
+    @property
+    def has_map(self) -> bool:
+        with self._lock:
+            return self._grid is not None
+
     def on_map(self, data: bytes) -> None:
         try:
             reading = types.decode_occupancy_grid(data)
