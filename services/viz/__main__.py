@@ -50,6 +50,8 @@ RING_SAMPLES = 4096
 IDLE_WAIT_S = 0.005
 MAP_QUERY_S = 2.0
 LATCHED = frozenset({VIZ_MAP})
+RESEND_AFTER_S = (0.1, 1.0)
+"""When, after a client subscribes to a latched channel, its latest frame goes out again."""
 
 log = logging.getLogger("antnav.viz")
 
@@ -93,18 +95,23 @@ class Channels:
         self._sdk = sdk
         self._channels: dict[str, Any] = {}
         self._latest: dict[str, Frame] = {}
-        self._asked: set[str] = set()
+        self._due: list[tuple[float, str]] = []
         self._lock = threading.Lock()
 
     def on_subscribe(self, client: Any, channel: Any) -> None:
+        """The SDK calls this before the new subscription takes messages: the map goes out
+        a little later, twice (a Grid sent again only replaces itself)."""
         if channel.topic in LATCHED:
+            now = time.monotonic()
             with self._lock:
-                self._asked.add(channel.topic)
+                self._due += [(now + delay, channel.topic) for delay in RESEND_AFTER_S]
 
     def resend_latched(self, now_ns: int) -> int:
+        now = time.monotonic()
         with self._lock:
-            asked, self._asked = self._asked, set()
-        frames = [self._latest[topic] for topic in asked if topic in self._latest]
+            due = [topic for when, topic in self._due if when <= now]
+            self._due = [(when, topic) for when, topic in self._due if when > now]
+        frames = [self._latest[topic] for topic in dict.fromkeys(due) if topic in self._latest]
         for frame in frames:
             self.log(frame, now_ns)
         return len(frames)

@@ -3,16 +3,17 @@
 from __future__ import annotations
 
 import json
+import re
 import struct
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import pytest
 from websockets.exceptions import ConnectionClosed
 from websockets.sync.client import connect
 
-from common.bus import free_tcp_port
 from tests.services.helpers import REPO
 
 pytest.importorskip("foxglove", reason="foxglove-sdk is the optional 'viz' extra")
@@ -21,25 +22,30 @@ START_S = 120.0
 WANTED = ("/viz/map", "/viz/scene")
 
 
-def test_a_client_sees_the_grid_and_at_least_five_scene_frames_a_second() -> None:
-    port = free_tcp_port()
+def served_port(log: Path) -> int | None:
+    """The port the viewer says it serves on (``--foxglove 0``: the system chose it, so no
+    other test can have taken it in between)."""
+    text = log.read_text(encoding="utf-8", errors="replace") if log.exists() else ""
+    found = re.search(r"serving Foxglove on ws://127\.0\.0\.1:(\d+)", text)
+    return int(found.group(1)) if found else None
+
+
+def test_a_client_sees_the_grid_and_at_least_five_scene_frames_a_second(tmp_path: Path) -> None:
     process = subprocess.Popen(
         [sys.executable, "-m", "antnav.cli", "up", "--scenario", "paper-20x20-dynamic",
-         "--realtime", "--foxglove", str(port), "--no-record", "--quiet", "--json"],
+         "--realtime", "--foxglove", "0", "--log-dir", str(tmp_path), "--no-record",
+         "--quiet", "--json"],
         cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
     )  # fmt: skip
     frames: dict[str, list[float]] = {topic: [] for topic in WANTED}
     schemas: dict[str, str] = {}
     try:
         deadline = time.monotonic() + START_S
-        while True:  # the viewer is started first, before the mission
+        while (port := served_port(tmp_path / "viz.log")) is None:  # started before the mission
             assert process.poll() is None, process.communicate()[1][-2000:]
             assert time.monotonic() < deadline
-            try:
-                ws = connect(f"ws://127.0.0.1:{port}", subprotocols=["foxglove.sdk.v1"])  # type: ignore[list-item]
-                break
-            except OSError:
-                time.sleep(0.2)
+            time.sleep(0.1)
+        ws = connect(f"ws://127.0.0.1:{port}", subprotocols=["foxglove.sdk.v1"])  # type: ignore[list-item]
         with ws:
             topic_of: dict[int, str] = {}  # subscription id (= the channel's id) → topic
             while process.poll() is None and len(frames["/viz/scene"]) < 100:
