@@ -80,20 +80,24 @@ class RobotBase:
             return self._grid is not None
 
     def on_map(self, data: bytes) -> None:
+        """A ``/map``: a new revision of the antnav map unless it is the same map again;
+        one antnav cannot hold (too many cells, a bad origin) is refused, the old one kept."""
         try:
             reading = types.decode_occupancy_grid(data)
+            origin = (reading.origin_x_m, reading.origin_y_m)
+            grid = OccupancyGrid(reading.blocked, reading.cell_size_m, origin)
+            msg = map_to_msg(grid, self.map_revision + 1)
         except types.RosMessageError as err:
             self.core.refuse("map", "malformed", str(err))
             return
-        grid = OccupancyGrid(
-            reading.blocked, reading.cell_size_m, (reading.origin_x_m, reading.origin_y_m)
-        )
+        except ValueError as err:  # GridError, MapMsg's limits: not a map antnav can hold
+            self.core.refuse("map", "unusable", f"{types.OCCUPANCY_GRID}: {err}")
+            return
         with self._lock:
             old = self._grid
-            if old is not None and old.shape == grid.shape and (old.blocked == grid.blocked).all():
+            if old is not None and _same_map(old, grid):
                 return  # the same map again (a latched map comes to each late subscriber)
             self.map_revision += 1
-            msg = map_to_msg(grid, self.map_revision)
             self._grid, self._map_payload = grid, encode(msg)
             self._tracker = ScanTracker(grid)
         self._maps.publish(msg)  # the bridge's own map subscriber hands it to the core too
@@ -168,6 +172,13 @@ class RobotBase:
         self._queryable.undeclare()
         for publisher in (self._maps, self._sensed, self._clock, self._odom):
             publisher.undeclare()
+
+
+def _same_map(a: OccupancyGrid, b: OccupancyGrid) -> bool:
+    return (
+        a.shape == b.shape and a.cell_size_m == b.cell_size_m
+        and tuple(a.origin_xy_m) == tuple(b.origin_xy_m) and bool((a.blocked == b.blocked).all())
+    )  # fmt: skip
 
 
 __all__ = ["RobotBase"]

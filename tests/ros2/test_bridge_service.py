@@ -211,3 +211,36 @@ def test_a_bad_topic_rename_is_an_error_naming_it() -> None:
     )
     assert result.returncode == 2
     assert "--topic cmd_vel" in result.stderr and "Traceback" not in result.stderr
+
+
+MAP_KEY = (
+    "0/map/nav_msgs::msg::dds_::OccupancyGrid_/"
+    "RIHS01_8d348150c12913a31ee0ec170fbf25089e4745d17035792a1ba94d6f0bc0cfc7"
+)
+
+
+def test_as_base_a_map_antnav_cannot_hold_is_refused_and_a_good_one_taken() -> None:
+    from common.ros2 import types
+
+    with (
+        ros_system() as (endpoint, peer),
+        open_local_hub(namespace=unique_namespace("ros2-bridge-map")) as hub,
+    ):
+        topics, session = hub.bus.topics, hub.session
+        with run_service("services.ros2_bridge", ["--ros2", endpoint, "--as-base"], hub) as bridge:
+            wait_for_services(session, topics, [SERVICE], WAIT_S)
+            huge = types.GridReading(np.zeros((2001, 2000), dtype=bool), 0.05, 0.0, 0.0, 0, "map")
+            good = types.GridReading(np.zeros((4, 6), dtype=bool), 0.5, 1.0, 2.0, 0, "map")
+            with (
+                collect(session, topics.status(SERVICE), ServiceStatus) as statuses,
+                collect(session, topics.map, MapMsg) as maps,
+            ):
+                peer.put(MAP_KEY, types.encode_occupancy_grid(huge))  # 4,002,000 cells
+                statuses.wait_for(
+                    lambda seen: any(s.counters.get("refused_unusable", 0) >= 1 for s in seen),
+                    WAIT_S,
+                )
+                peer.put(MAP_KEY, types.encode_occupancy_grid(good))
+                (taken,) = maps.wait_for(bool, WAIT_S)[:1]
+            assert (taken.rows, taken.cols, taken.cell_size_m) == (4, 6, 0.5)
+            assert bridge.alive() and "Traceback" not in bridge.stderr()
