@@ -157,10 +157,11 @@ def run(args: argparse.Namespace, options: BusOptions) -> int:
 
             counters = BusCounters()
             reporter = StatusReporter(session, topics, SERVICE, counters, own_counters)
+            # said before the token: whoever sees the token can read the port in the log
+            log.info(
+                "serving Foxglove on ws://%s:%d (%s)", args.host, server.port, topics.namespace
+            )
             with reporter as status, declare_alive(session, topics, SERVICE):
-                log.info(
-                    "serving Foxglove on ws://%s:%d (%s)", args.host, server.port, topics.namespace
-                )
                 status.set_state("ready")
                 while not shutdown.is_set():
                     sample = None

@@ -39,8 +39,10 @@ def test_a_client_gets_the_grid_and_scene_channels_and_valid_frames() -> None:
         Publisher(session, topics.map, MapMsg).publish(map_to_msg(grid, 1))
         with run_service("services.viz", ["--port", "0"], hub) as viz:
             wait_for_services(session, topics, [SERVICE], WAIT_S)
-            port = served_port(viz.stderr())
-            assert port is not None, viz.stderr()
+            deadline = time.monotonic() + WAIT_S
+            while (port := served_port(viz.stderr())) is None:  # logged before its token
+                assert time.monotonic() < deadline, viz.stderr()
+                time.sleep(0.05)
             truth = Publisher(session, topics.ground_truth, GroundTruth)
             maps = Publisher(session, topics.map, MapMsg)
             with connect(f"ws://127.0.0.1:{port}", subprotocols=[SUBPROTOCOL]) as ws:  # type: ignore[list-item]
