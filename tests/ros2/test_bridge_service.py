@@ -116,7 +116,9 @@ def test_commands_and_paths_reach_ros_and_goals_come_back() -> None:
         topics, session = hub.bus.topics, hub.session
         with run_service("services.ros2_bridge", ["--ros2", endpoint], hub) as bridge:
             wait_for_services(session, topics, [SERVICE], WAIT_S)
-            tokens = ros_tokens(peer)
+            deadline = time.monotonic() + WAIT_S  # the tokens travel through the router
+            while len(tokens := ros_tokens(peer)) < 5 and time.monotonic() < deadline:
+                time.sleep(0.1)  # the node, its 3 publishers and its /goal_pose subscription
             node_tokens = [t for t in tokens if t.endswith("/NN/%/%/antnav_bridge")]
             assert len(node_tokens) == 1, tokens
             assert any(
