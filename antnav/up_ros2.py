@@ -61,6 +61,7 @@ def check_arguments(args: argparse.Namespace) -> None:
     refused = {
         "--secure": args.secure, "--realtime": args.realtime,
         "--keep-running": args.keep_running, "--no-goal": args.no_goal,
+        "--sensor": args.sensor is not None,
     }  # fmt: skip
     for option, given in refused.items():
         if given:
