@@ -30,6 +30,7 @@ from typing import Any
 
 import zenoh
 
+from common import foxglove
 from common.bus import (
     BusCounters,
     BusOptions,
@@ -42,7 +43,15 @@ from common.bus import (
 from common.process_exit import exit_process
 from common.service_main import service_main
 from common.service_status import StatusReporter
-from services.recorder.viz_bridge import VIZ_MAP
+from services.recorder.viz_bridge import (
+    VIZ_GLOBAL_PATH,
+    VIZ_LOCAL_PLAN,
+    VIZ_MAP,
+    VIZ_PRUNED_PATH,
+    VIZ_SCENE,
+    VIZ_SENSED,
+    VIZ_TF,
+)
 from services.viz.feed import Frame, VizFeed
 
 SERVICE = "viz"
@@ -50,6 +59,13 @@ RING_SAMPLES = 4096
 IDLE_WAIT_S = 0.005
 MAP_QUERY_S = 2.0
 LATCHED = frozenset({VIZ_MAP})
+VIZ_CHANNELS = {
+    VIZ_MAP: foxglove.GRID, VIZ_GLOBAL_PATH: foxglove.SCENE_UPDATE,
+    VIZ_PRUNED_PATH: foxglove.SCENE_UPDATE, VIZ_LOCAL_PLAN: foxglove.SCENE_UPDATE,
+    VIZ_SCENE: foxglove.SCENE_UPDATE, VIZ_SENSED: foxglove.SCENE_UPDATE,
+    VIZ_TF: foxglove.FRAME_TRANSFORM,
+}  # fmt: skip
+"""The recorder's Foxglove channels, made when the viewer starts."""
 RESEND_AFTER_S = (0.1, 1.0)
 """When, after a client subscribes to a latched channel, its latest frame goes out again."""
 
@@ -116,27 +132,50 @@ class Channels:
             self.log(frame, now_ns)
         return len(frames)
 
+    def open(self, topics: dict[str, str]) -> None:
+        """Make the channels of ``topics`` (topic → Foxglove schema name) now, before any
+        client connects: a client that subscribes right after a channel is advertised can
+        be refused it ("unknown channel") while the SDK is still adding it."""
+        for topic, schema_name in topics.items():
+            self._channel(topic, schema_name, foxglove.load_schema(schema_name))
+
     def log(self, frame: Frame, now_ns: int) -> None:
         if frame.topic in LATCHED:
             self._latest[frame.topic] = frame
-        channel = self._channels.get(frame.topic)
-        if channel is None:
-            schema = self._sdk.Schema(
-                name=frame.schema_name, encoding="jsonschema",
-                data=json.dumps(frame.schema).encode(),
-            )  # fmt: skip
-            channel = self._sdk.Channel(frame.topic, schema=schema, message_encoding="json")
-            self._channels[frame.topic] = channel
+        channel = self._channel(frame.topic, frame.schema_name, frame.schema)
         channel.log(frame.payload, log_time=now_ns)
+
+    def _channel(self, topic: str, schema_name: str, schema: dict[str, Any]) -> Any:
+        channel = self._channels.get(topic)
+        if channel is None:
+            description = self._sdk.Schema(
+                name=schema_name, encoding="jsonschema", data=json.dumps(schema).encode()
+            )
+            channel = self._sdk.Channel(topic, schema=description, message_encoding="json")
+            self._channels[topic] = channel
+        return channel
+
+
+def listener_for(sdk: Any, channels: Channels) -> Any:
+    """The SDK's ServerListener (its other callbacks keep their defaults: the SDK calls
+    every one of them) that tells ``channels`` of each subscription."""
+
+    class Listener(sdk.websocket.ServerListener):  # type: ignore[misc]
+        def on_subscribe(self, client: Any, channel: Any) -> None:
+            channels.on_subscribe(client, channel)
+
+    return Listener()
 
 
 def run(args: argparse.Namespace, options: BusOptions) -> int:
     sdk = _foxglove()
     channels = Channels(sdk)
+    channels.open(VIZ_CHANNELS)
     try:
         server = sdk.start_server(
-            name="antnav", host=args.host, port=args.port, server_listener=channels
-        )
+            name="antnav", host=args.host, port=args.port,
+            server_listener=listener_for(sdk, channels),
+        )  # fmt: skip
     except Exception as err:  # the SDK raises its own error types (a port in use ...)
         raise VizSetupError(f"cannot serve on {args.host}:{args.port}: {err}") from None
     topics = options.topics
