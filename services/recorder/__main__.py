@@ -60,6 +60,7 @@ from common.bus import (
     BusCounters,
     BusOptions,
     Publisher,
+    TokenHolders,
     add_bus_arguments,
     declare_alive,
     describe,
@@ -221,6 +222,7 @@ def _record(
     queue = pipeline.queue
     counters = BusCounters()
     latched_map = LatchedMapGate()
+    simulators = TokenHolders(session, topics, "simulator")  # whose ticks are the clock
     status = Publisher(session, topics.status(SERVICE), ServiceStatus, counters=counters)
 
     def publish_status(state: str) -> None:
@@ -238,9 +240,11 @@ def _record(
         )
 
     def offer(sample: zenoh.Sample, key: str, payload: bytes) -> None:
+        trusted = key != topics.clock or simulators.sent(sample)  # a stranger's tick: no clock
         queue.offer(
-            key, payload, time.time_ns(), str(sample.encoding), sample_source(sample.source_info)
-        )
+            key, payload, time.time_ns(), str(sample.encoding), sample_source(sample.source_info),
+            clock_trusted=trusted,
+        )  # fmt: skip
 
     def on_sample(sample: zenoh.Sample) -> None:
         # Constant time, never blocking: the writer thread does the rest.
@@ -274,6 +278,7 @@ def _record(
     )
     token.undeclare()
     subscriber.undeclare()
+    simulators.undeclare()
     if pipeline.write_failure is None and not delivered.wait(DELIVERY_TIMEOUT_S):
         log.warning("Zenoh still held samples %g s after the subscriber went", DELIVERY_TIMEOUT_S)
     if not pipeline.stop(DRAIN_TIMEOUT_S):

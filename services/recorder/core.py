@@ -146,15 +146,17 @@ class RecorderCore:
         *,
         receive_ns: int | None = None,
         schema_hint: str | None = None,
+        clock_trusted: bool = True,
     ) -> bool:
         """Record one sample; ``True`` if it was written.
 
         ``schema_hint`` is the schema named in the sample's encoding, used
-        for keys outside the topic layout.
+        for keys outside the topic layout.  ``clock_trusted`` False: a clock tick from
+        a stranger, recorded but not taken as the recording's clock.
         """
         wall_ns = self._clock() if receive_ns is None else receive_ns
         with self._lock:
-            log_ns = self._sim_clock.log_ns(key, payload, wall_ns)
+            log_ns = self._sim_clock.log_ns(key, payload, wall_ns, clock_trusted)
             if key not in self._types and not self._register(key, payload, schema_hint):
                 self._counts[f"skipped:{key}"] += 1
                 return False

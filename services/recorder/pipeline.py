@@ -95,6 +95,7 @@ class RecorderPipeline:
                         sample.payload,
                         receive_ns=sample.receive_ns,
                         schema_hint=schema_of_encoding(sample.encoding),
+                        clock_trusted=sample.clock_trusted,
                     )
                 except RecordingWriteError as err:
                     self._fail(err, batch[position:])

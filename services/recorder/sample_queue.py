@@ -72,6 +72,9 @@ class QueuedSample(NamedTuple):
     payload: bytes
     receive_ns: int
     encoding: str | None
+    clock_trusted: bool = True
+    """False for a clock tick from a session that holds no simulator token: recorded, but
+    it does not set the recording's clock (:mod:`services.recorder.sim_clock`)."""
 
 
 class SampleQueue:
@@ -112,6 +115,7 @@ class SampleQueue:
         receive_ns: int,
         encoding: str | None = None,
         source: SampleSource | None = None,
+        clock_trusted: bool = True,
     ) -> bool:
         """Queue one sample; False if it was dropped (queue full or closed)."""
         with self._ready:
@@ -127,7 +131,7 @@ class SampleQueue:
             ):
                 self.dropped[key] += 1
                 return False
-            self._queue.append(QueuedSample(key, payload, receive_ns, encoding))
+            self._queue.append(QueuedSample(key, payload, receive_ns, encoding, clock_trusted))
             self._bytes += len(payload)
             if queued + 1 > self.peak:
                 self.peak = queued + 1

@@ -30,9 +30,10 @@ class SimulationClock:
         self._sim_ns = 0
         self._last_log_ns = 0
 
-    def log_ns(self, key: str, payload: bytes, wall_ns: int) -> int:
-        """The log time of a sample on ``key`` received at ``wall_ns``."""
-        if key == self.clock_key:
+    def log_ns(self, key: str, payload: bytes, wall_ns: int, trusted: bool = True) -> int:
+        """The log time of a sample on ``key`` received at ``wall_ns``; a tick that is not
+        ``trusted`` (not the simulator's) gets a log time but moves no clock."""
+        if key == self.clock_key and trusted:
             self._on_tick(payload, wall_ns)
         log_ns = wall_ns if self._offset_ns is None else self._offset_ns + self._sim_ns
         self._last_log_ns = max(self._last_log_ns, log_ns)

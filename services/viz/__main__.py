@@ -217,9 +217,14 @@ def run(args: argparse.Namespace, options: BusOptions) -> int:
                         shutdown.wait(IDLE_WAIT_S)
                         continue
                     now_ns = time.time_ns()
-                    for frame in feed.frames(
-                        str(sample.key_expr), sample.payload.to_bytes(), now_ns
-                    ):
+                    try:
+                        drawn = feed.frames(str(sample.key_expr), sample.payload.to_bytes(), now_ns)
+                    except Exception as err:  # one message it cannot draw never stops it
+                        feed.counts["draw_failed"] += 1
+                        if feed.counts["draw_failed"] == 1:  # once: a flood must not flood the log
+                            log.warning("could not draw a sample of %s: %r", sample.key_expr, err)
+                        continue
+                    for frame in drawn:
                         channels.log(frame, now_ns)
                         frames += 1
             ring.undeclare()

@@ -40,3 +40,13 @@ def test_a_new_world_goes_on_from_the_last_log_time_and_garbage_is_no_tick() -> 
     again = clock.log_ns(CLOCK, tick(0, 0.0), WALL + 3_000)  # the next mission
     assert again == end
     assert clock.log_ns(CLOCK, tick(1, 0.1), WALL + 4_000) == end + 100_000_000
+
+
+def test_a_tick_that_is_not_trusted_moves_no_clock() -> None:
+    """A stranger's ClockTick (its session holds no simulator token) is recorded, but the
+    recording's timeline stays the simulator's."""
+    clock = SimulationClock(CLOCK)
+    start = clock.log_ns(CLOCK, tick(0, 0.0), WALL)
+    forged = clock.log_ns(CLOCK, tick(9, 1e6), WALL + 1, trusted=False)
+    assert forged == start
+    assert clock.log_ns(CLOCK, tick(1, 0.1), WALL + 2) == start + 100_000_000

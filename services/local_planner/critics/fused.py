@@ -139,7 +139,6 @@ class FusedScoring:
 
     def __init__(self, critics: Sequence[Critic]) -> None:
         self._weights = np.zeros(len(FUSED_TERMS))
-        self._heading: HeadingCritic | None = None
         self._path: GlobalPathCritic | None = None
         self._way: MovingWayCritic | None = None
         self._clearance_cap_m = math.inf
