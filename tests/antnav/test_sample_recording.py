@@ -100,3 +100,16 @@ def test_replay_fast_with_no_service_running_exits_0() -> None:
         )  # fmt: skip
     assert done.returncode == 0, done.stderr
     assert "replayed" in done.stdout and f"into namespace {hub.bus.namespace}" in done.stdout
+
+
+def test_a_reader_that_goes_away_is_no_error() -> None:
+    """`antnav inspect FILE | head -1`: the pipe closes before the output is written."""
+    process = subprocess.Popen(
+        [sys.executable, "-m", "antnav.cli", "inspect", str(SAMPLE)],
+        cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+    )  # fmt: skip
+    assert process.stdout is not None and process.stderr is not None
+    process.stdout.close()  # nobody reads: every write meets a closed pipe
+    stderr = process.stderr.read().decode()
+    assert process.wait(timeout=120) == 0, stderr
+    assert "Traceback" not in stderr
