@@ -3,23 +3,31 @@ status reporter, the map wait, the liveliness token, then :class:`LocalPlannerSe
 loop; one numba warm-up for them all.
 
 One robot (``--robot NAME``, the default): everything on the main thread.  Several
-(``--robots r1,r2,...`` of a fleet scenario): one thread and one Zenoh session per
-robot, each exactly what a process of its own would be (its keys ``{ns}/{name}/...``,
-its service name ``local_planner.{name}`` for liveliness and status); the kernels are
-compiled (or loaded) once, on the main thread, while the robots' sessions wait for the
-map, and no robot declares its token before that.  A robot whose session cannot be
-opened stops the others (exit 1, as a single process would).
+(``--robots r1,r2,...`` of a fleet scenario): one thread per robot, each on the wire
+exactly what a process of its own would be (its keys ``{ns}/{name}/...``, its service
+name ``local_planner.{name}`` for liveliness and status, its own subscribers and
+publishers), all on ONE Zenoh session: one set of Zenoh's threads and one connection
+to the hub for the process, and a sample several hosted robots subscribe to (a map
+tile's plans, the clock) crosses the network once.  Under ``--secure`` the process
+joins as one user holding every hosted robot's rights (:mod:`antnav.up_secure`).  The
+kernels are compiled (or loaded) once, on the main thread, while the robots wait for
+the map, and no robot declares its token before that.  A session that cannot be opened
+stops the process (exit 1, as a single robot's would); so does one robot's failure.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import dataclasses
 import logging
 import sys
 import threading
 import time
 from collections.abc import Callable, Sequence
+from contextlib import nullcontext
+
+import zenoh
 
 from common.bus import (
     BusCounters,
@@ -71,13 +79,15 @@ def serve_robot(
     settings: LocalPlannerSettings,
     shutdown: threading.Event,
     kernels_ready: Callable[[], object],
+    shared: zenoh.Session | None = None,
 ) -> int:
-    """One robot's local planner on its own session until ``shutdown``; ``kernels_ready``
-    returns once the DWA kernels are compiled (it compiles them, for a single robot)."""
+    """One robot's local planner until ``shutdown``, on its own session or the process's
+    ``shared`` one; ``kernels_ready`` returns once the DWA kernels are compiled (it
+    compiles them, for a single robot)."""
     topics = options.topics
     service_name = local_planner_service(topics.robot)
     began = time.perf_counter()
-    with open_session(options) as session:
+    with _session(options, shared) as session:
         counters = BusCounters()
         service = LocalPlannerService(
             session,
@@ -120,8 +130,20 @@ def _serve_robots(
     settings: Sequence[LocalPlannerSettings],
     shutdown: threading.Event,
 ) -> int:
-    """Each robot on a thread of its own (see the module docstring)."""
+    """Each robot on a thread of its own, one session for them all (see the module
+    docstring)."""
     _name_robots_in_the_log()
+    with open_session(options) as session:
+        return _serve_on(args, options, settings, shutdown, session)
+
+
+def _serve_on(
+    args: argparse.Namespace,
+    options: BusOptions,
+    settings: Sequence[LocalPlannerSettings],
+    shutdown: threading.Event,
+    session: zenoh.Session,
+) -> int:
     warmed = threading.Event()
     failures: list[BaseException] = []
 
@@ -132,7 +154,7 @@ def _serve_robots(
     def serve(robot: LocalPlannerSettings) -> None:
         try:
             own = dataclasses.replace(options, robot=robot.robot)
-            serve_robot(args, own, robot, shutdown, kernels_ready)
+            serve_robot(args, own, robot, shutdown, kernels_ready, session)
         except BaseException as err:  # one robot's failure stops the process
             failures.append(err)
             shutdown.set()
@@ -155,6 +177,13 @@ def _serve_robots(
     if failures:
         raise failures[0]
     return 0
+
+
+def _session(
+    options: BusOptions, shared: zenoh.Session | None
+) -> contextlib.AbstractContextManager[zenoh.Session]:
+    """The process's shared session (closed by its opener), or one of the robot's own."""
+    return open_session(options) if shared is None else nullcontext(shared)
 
 
 def _name_robots_in_the_log() -> None:
