@@ -21,6 +21,10 @@ if TYPE_CHECKING:
 EXIT_WRITE_FAILED = 4
 """The recorder service's exit status when writing failed mid-run (disk full, I/O error);
 its last log line is then ``recorder: error: cannot write FILE: ...``."""
+WRITE_PERIOD_S = 0.1
+"""How long the writer lets samples gather before it writes them (sooner when the queue
+holds :data:`~services.recorder.sample_queue.WAKE_AT_MESSAGES`): with the file's flush
+every 0.25 s, a killed recorder still loses at most its last half second."""
 MAX_COUNTER_NAME = 256
 """Longest counter name a ServiceStatus carries (``ShortText``); longer ones (a foreign
 key of 250 characters) are left out of the status, not of the file's metadata."""
@@ -83,7 +87,7 @@ class RecorderPipeline:
 
     def _run(self) -> None:
         while True:
-            batch = self.queue.take(0.1)
+            batch = self.queue.take(WRITE_PERIOD_S)
             if not batch:
                 if self._stopping.is_set():
                     return

@@ -16,6 +16,11 @@ DEFAULT_QUEUE_MESSAGES = 20_000
 DEFAULT_QUEUE_BYTES = 64 * 1024 * 1024
 """Payload bytes the queue holds before it drops (a sample arriving at an empty queue is
 always taken, however large)."""
+WAKE_AT_MESSAGES = 256
+"""Queued samples at which :meth:`SampleQueue.offer` wakes the writer before its period
+is up.  Below it the writer takes what came once a period (``take``'s timeout): waking
+it for every sample cost a thread switch and two GIL hand-overs a message, most of the
+recorder's CPU in a 32-robot fleet."""
 
 
 class SampleSource(NamedTuple):
@@ -84,19 +89,23 @@ class SampleQueue:
     lock and never blocks: it counts the sample as received, checks its
     sequence number (:class:`SequenceGaps`) and queues it, or, when the queue
     holds ``max_messages`` samples or ``max_bytes`` payload bytes, drops it and
-    counts it.  :meth:`take` (the writer's side) waits for samples.  After
-    :meth:`close` every offer is dropped (and counted).
+    counts it.  :meth:`take` (the writer's side) waits until ``wake_at`` samples are
+    queued, the queue closed, or its timeout, then takes what is queued: the writer
+    works in batches, not once a message.  After :meth:`close` every
+    offer is dropped (and counted).
     """
 
     def __init__(
         self,
         max_messages: int = DEFAULT_QUEUE_MESSAGES,
         max_bytes: int = DEFAULT_QUEUE_BYTES,
+        wake_at: int = WAKE_AT_MESSAGES,
     ) -> None:
         if max_messages < 1 or max_bytes < 1:
             raise ValueError("a sample queue needs room for at least one sample")
         self.max_messages = max_messages
         self.max_bytes = max_bytes
+        self.wake_at = max(1, min(wake_at, max_messages))
         self._ready = threading.Condition(threading.Lock())
         self._queue: deque[QueuedSample] = deque()
         self._bytes = 0
@@ -135,13 +144,15 @@ class SampleQueue:
             self._bytes += len(payload)
             if queued + 1 > self.peak:
                 self.peak = queued + 1
-            self._ready.notify()
+            if queued + 1 == self.wake_at:  # not sooner: see WAKE_AT_MESSAGES
+                self._ready.notify()
             return True
 
     def take(self, timeout_s: float, max_items: int = 512) -> list[QueuedSample]:
-        """Up to ``max_items`` samples, oldest first; waits up to ``timeout_s`` for one."""
+        """Up to ``max_items`` samples, oldest first, after waiting up to ``timeout_s``
+        (less when ``wake_at`` samples are queued or the queue closes)."""
         with self._ready:
-            if not self._queue:
+            if len(self._queue) < self.wake_at and not self._closed:
                 self._ready.wait(timeout_s)
             batch: list[QueuedSample] = []
             while self._queue and len(batch) < max_items:
