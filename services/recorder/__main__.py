@@ -56,6 +56,7 @@ from pathlib import Path
 
 import zenoh
 
+from common.arguments import non_negative_float
 from common.bus import (
     BusCounters,
     BusOptions,
@@ -119,6 +120,14 @@ def build_parser() -> argparse.ArgumentParser:
         "--no-viz",
         action="store_true",
         help="do not add the Foxglove /viz/... channels",
+    )
+    parser.add_argument(
+        "--viz-rate",
+        type=non_negative_float,
+        default=VizOptions.max_rate_hz,
+        metavar="HZ",
+        help="draw each robot's streaming messages at most HZ times a second of the "
+        "recording's time, 0 for every one (default %(default)s; all are recorded)",
     )
     parser.add_argument(
         "--robot-radius-m",
@@ -186,6 +195,7 @@ def run(args: argparse.Namespace, options: BusOptions) -> int:
     viz = VizOptions(
         robot_radius_m=args.robot_radius_m,
         detection_radius_m=args.detection_radius_m or None,
+        max_rate_hz=args.viz_rate,
     )
     metadata = {"namespace": topics.namespace, "robot": topics.robot, "service": SERVICE}
     recorder = open_output(Path(args.output), no_overwrite=args.no_overwrite, metadata=metadata)

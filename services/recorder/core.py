@@ -12,7 +12,9 @@ For each sample on ``{ns}/**`` :meth:`RecorderCore.on_sample`:
    any ClockTick, then the newest tick's simulated time, so a recording plays at the
    robot's speed), publish time = the receive time (wall clock, ns);
 3. for the messages Foxglove can show, also writes a Foxglove well-known
-   message on a ``/viz/...`` channel (:class:`VizBridge`).
+   message on a ``/viz/...`` channel (:class:`VizBridge`); a streaming key's message
+   within ``1 / max_rate_hz`` of log time after the last one drawn is recorded but not
+   drawn (:attr:`VizOptions.max_rate_hz`, counted as ``viz_thinned``).
 
 Unknown keys (outside :mod:`common.topics`' layout, with no schema in their
 encoding) are recorded too — nothing that crossed the bus is dropped for
@@ -83,6 +85,7 @@ from services.recorder.sample_queue import (
 )
 from services.recorder.sim_clock import SimulationClock
 from services.recorder.viz_bridge import (
+    THINNED_TYPES,
     VIZ_GLOBAL_PATH,
     VIZ_LOCAL_PLAN,
     VIZ_MAP,
@@ -132,6 +135,9 @@ class RecorderCore:
         self.recorder = recorder
         self.topics = topics
         self.bridge = VizBridge(topics, viz) if draw else None
+        self._min_draw_ns = self.bridge.options.min_interval_ns() if self.bridge else 0
+        self._drawn_ns: dict[str, int] = {}
+        """A streaming key's last drawing, in log time."""
         self._clock = clock
         self._sim_clock = SimulationClock(topics.clock)
         self._lock = threading.Lock()
@@ -164,7 +170,10 @@ class RecorderCore:
             self.recorder.write(key, payload, log_ns, wall_ns)
             self._counts[f"recorded:{key}"] += 1
             if self.bridge is not None and cls is not None and issubclass(cls, VIZ_TYPES):
-                self._draw(key, cls, payload, log_ns)
+                if self._due(key, cls, log_ns):
+                    self._draw(key, cls, payload, log_ns)
+                else:
+                    self._counts["viz_thinned"] += 1
         return True
 
     def _register(self, key: str, payload: bytes, schema_hint: str | None) -> bool:
@@ -180,6 +189,15 @@ class RecorderCore:
         self._types[key] = cls
         return True
 
+    def _due(self, key: str, cls: type[msgspec.Struct], log_ns: int) -> bool:
+        """Whether this message of ``key`` is drawn (decided before it is decoded:
+        :attr:`VizOptions.max_rate_hz`; log time never decreases, :mod:`.sim_clock`).
+        Only a drawing takes the slot: a stranger's garbage on the key does not."""
+        if not self._min_draw_ns or not issubclass(cls, THINNED_TYPES):
+            return True
+        last = self._drawn_ns.get(key)
+        return last is None or log_ns - last >= self._min_draw_ns
+
     def _draw(self, key: str, cls: type[msgspec.Struct], payload: bytes, log_ns: int) -> None:
         assert self.bridge is not None
         try:
@@ -187,6 +205,7 @@ class RecorderCore:
         except MessageError:
             self._counts[f"viz_failed:{key}"] += 1
             return
+        self._drawn_ns[key] = log_ns
         topic_name = topic_name_for_key(self.topics, key) or ""
         for viz_topic, schema_name, message in self.bridge.convert(topic_name, key, msg, log_ns):
             if viz_topic not in self._viz_channels:  # parsing the schema for every message
@@ -216,6 +235,7 @@ __all__ = [
     "DEFAULT_QUEUE_MESSAGES",
     "EXIT_WRITE_FAILED",
     "MAX_COUNTER_NAME",
+    "THINNED_TYPES",
     "UNKNOWN_SCHEMA",
     "UNKNOWN_SCHEMA_NAME",
     "VIZ_GLOBAL_PATH",

@@ -42,6 +42,16 @@ class VizOptions:
     """Radius the robot is drawn with (a point robot is still drawn)."""
     detection_radius_m: float | None = None
     """Radius of the sensor's detection circle around the true pose; None draws none."""
+    max_rate_hz: float = 20.0
+    """Most drawings a second of one key's streaming messages (:data:`THINNED_TYPES`), in
+    the recording's time; 0 draws every message.  A viewer shows a robot at display
+    rate: drawing a 10 Hz control loop stays whole, a flood of 50 k/s on one key costs
+    20 drawings a second instead of the recorder's CPU.  Every bus message is recorded
+    either way."""
+
+    def min_interval_ns(self) -> int:
+        """The least log-time gap between two drawings of one key (0: no thinning)."""
+        return 0 if self.max_rate_hz <= 0 else round(1e9 / self.max_rate_hz)
 
 
 VizMessage = tuple[str, str, dict[str, Any]]
@@ -133,3 +143,6 @@ class VizBridge:
 
 VIZ_TYPES = (MapMsg, MapUpdate, GlobalPath, LocalPlan, GroundTruth, SensedObstaclesMsg, Odometry)
 """The message types :class:`VizBridge` draws."""
+THINNED_TYPES = (LocalPlan, GroundTruth, SensedObstaclesMsg, Odometry)
+"""The streaming ones, drawn at most :attr:`VizOptions.max_rate_hz` a second per key; the
+map, its updates and global paths are always drawn."""

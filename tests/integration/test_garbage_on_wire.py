@@ -85,7 +85,8 @@ def garbage_run(tmp_path_factory: pytest.TempPathFactory) -> GarbageRun:
     scenario = load_scenario(scenario_path)
     recording = root / "garbage.mcap"
     service_args = {
-        "recorder": ["--output", str(recording)],
+        # every message drawn: each garbage payload on a drawn key is tried (viz_failed)
+        "recorder": ["--output", str(recording), "--viz-rate", "0"],
         "map_server": ["--scenario", str(scenario_path)],
         "global_planner": [],
         "local_planner": ["--scenario", str(scenario_path)],

@@ -100,6 +100,8 @@ def test_recorder_writes_exactly_what_was_published_and_finishes_on_sigterm(
                 "services.recorder",
                 "--output",
                 str(output),
+                "--viz-rate",  # N messages in a few ms: every one drawn
+                "0",
                 *hub.bus.cli_args(),
             ],
             cwd=REPO,
@@ -325,11 +327,11 @@ def test_on_sigterm_everything_that_arrived_is_written_before_the_last_status(
     with open_local_hub(namespace=unique_namespace("recorder-drain")) as hub:
         topics: Topics = hub.bus.topics
         statuses = _Statuses(hub.session, topics)
-        recorder = _start_recorder(output, hub.bus.cli_args())
+        recorder = _start_recorder(output, hub.bus.cli_args(), "--viz-rate", "0")
         try:
             wait_for_services(hub.session, topics, ["recorder"], STARTUP_TIMEOUT_S)
-            # Local plans are drawn (decoded, converted, written twice): the writer lags
-            # behind the burst, and SIGTERM comes at once, with samples still queued.
+            # Local plans are drawn, every one (decoded, converted, written twice): the
+            # writer lags behind the burst, and SIGTERM comes at once, with samples still queued.
             with Publisher(hub.session, topics.local_plan, LocalPlan) as publisher:
                 for i in range(count):
                     publisher.publish(_local_plan(i))
