@@ -82,11 +82,20 @@ def ant_walk(
     stamp: int,
     path: np.ndarray,
     state: np.ndarray,
+    edge_weight: np.ndarray,
+    weighed_in: np.ndarray,
+    iteration: int,
 ) -> int:
     """One ant from ``start`` to ``goal`` by Eq 3.1 over unvisited neighbours G_i^k.
 
     Writes the cell path into ``path`` and returns its node count (0: no route).
     ``visited[cell] == stamp`` marks the tabu list without clearing it per ant.
+    τ_ij^α · η_ij^β of a cell's eight moves is computed the first time an ant of
+    ``iteration`` stands there (``weighed_in[cell] == iteration``) and kept in
+    ``edge_weight`` for the iteration's other ants: τ changes only between
+    iterations, so every ant draws from exactly the weights it computed itself before
+    (the same floats, the same paths for a seed), and the iteration's ants, which
+    crowd the same corridors, pay for ``math.pow`` once a cell instead of once a step.
     """
     weights = np.empty(8)
     path[0] = start
@@ -94,13 +103,21 @@ def ant_walk(
     visited[start] = stamp
     current = start
     while current != goal:
+        if weighed_in[current] != iteration:
+            for m in range(8):
+                edge_weight[current, m] = (
+                    math.pow(tau[current, m], alpha) * eta_beta[current, m]
+                    if allowed[current, m]
+                    else 0.0
+                )
+            weighed_in[current] = iteration
         total = 0.0
         for m in range(8):
             w = 0.0
             if allowed[current, m]:
                 nxt = current + MOVE_DROW[m] * cols + MOVE_DCOL[m]
                 if visited[nxt] != stamp:
-                    w = math.pow(tau[current, m], alpha) * eta_beta[current, m]
+                    w = edge_weight[current, m]
             weights[m] = w
             total += w
         if total <= 0.0:
@@ -265,6 +282,8 @@ def run_colony(
     best_so_far = np.full(iterations, np.inf)
     iteration_best = np.full(iterations, np.inf)
     arrived = np.zeros(iterations, dtype=np.int64)
+    edge_weight = np.zeros((n, 8))
+    weighed_in = np.full(n, -1, dtype=np.int64)
     stamp = 0
     since_improvement = 0
     done = iterations
@@ -273,8 +292,9 @@ def run_colony(
         for k in range(ants):
             stamp += 1
             nodes[k] = ant_walk(
-                allowed, eta_beta, tau, cols, start, goal, alpha, visited, stamp, paths[k], state
-            )
+                allowed, eta_beta, tau, cols, start, goal, alpha, visited, stamp, paths[k],
+                state, edge_weight, weighed_in, t,
+            )  # fmt: skip
             if nodes[k] == 0:
                 continue
             if shortcut_paths:
