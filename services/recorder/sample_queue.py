@@ -18,9 +18,9 @@ DEFAULT_QUEUE_BYTES = 64 * 1024 * 1024
 always taken, however large)."""
 WAKE_AT_MESSAGES = 256
 """Queued samples at which :meth:`SampleQueue.offer` wakes the writer before its period
-is up.  Below it the writer takes what came once a period (``take``'s timeout): waking
-it for every sample cost a thread switch and two GIL hand-overs a message, most of the
-recorder's CPU in a 32-robot fleet."""
+is up.  Below it the writer takes what came once a period (``take``'s timeout): woken
+for every sample, its thread switches cost about a quarter of the recorder's CPU on a
+32-robot fleet's traffic (146 → 109 µs a message replayed at the fleet's pace)."""
 
 
 class SampleSource(NamedTuple):

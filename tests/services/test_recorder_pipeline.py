@@ -19,6 +19,7 @@ from common.recording import (
 from common.topics import Topics
 from services.recorder.core import (
     MAX_COUNTER_NAME,
+    QueuedSample,
     RecorderCore,
     RecorderPipeline,
     SampleQueue,
@@ -185,3 +186,22 @@ def test_counter_names_too_long_for_a_status_stay_in_the_metadata(tmp_path: Path
         assert pipeline.stop(WAIT_S)
         assert all(len(name) <= MAX_COUNTER_NAME for name in pipeline.counters())
         assert pipeline.metadata()[f"received:{long_key}"] == "1"
+
+
+def test_the_writer_is_woken_by_a_batch_or_the_close_not_by_each_sample() -> None:
+    queue = SampleQueue(wake_at=4)
+    taken: list[list[QueuedSample]] = []
+    waiter = threading.Thread(target=lambda: taken.append(queue.take(WAIT_S)))
+    waiter.start()
+    for i in range(3):
+        queue.offer(TOPICS.odom, _odom(i), i, ODOM_ENCODING)
+    waiter.join(0.3)
+    assert waiter.is_alive()  # three of four: it sleeps on (its timeout is WAIT_S)
+    queue.offer(TOPICS.odom, _odom(3), 3, ODOM_ENCODING)
+    waiter.join(WAIT_S)
+    assert not waiter.is_alive() and [s.receive_ns for s in taken[0]] == [0, 1, 2, 3]
+    closer = threading.Thread(target=lambda: taken.append(queue.take(WAIT_S)))
+    closer.start()
+    queue.close()
+    closer.join(WAIT_S)
+    assert not closer.is_alive() and taken[1] == []
