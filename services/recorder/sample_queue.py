@@ -89,8 +89,9 @@ class SampleQueue:
     lock and never blocks: it counts the sample as received, checks its
     sequence number (:class:`SequenceGaps`) and queues it, or, when the queue
     holds ``max_messages`` samples or ``max_bytes`` payload bytes, drops it and
-    counts it.  :meth:`take` (the writer's side) waits until ``wake_at`` samples are
-    queued, the queue closed, or its timeout, then takes what is queued: the writer
+    counts it.  :meth:`take` (the writer's side) waits until ``wake_at`` samples (or
+    half of ``max_bytes``) are queued, the queue closed, or its timeout, then takes what
+    is queued: the writer
     works in batches, not once a message.  After :meth:`close` every
     offer is dropped (and counted).
     """
@@ -144,15 +145,21 @@ class SampleQueue:
             self._bytes += len(payload)
             if queued + 1 > self.peak:
                 self.peak = queued + 1
-            if queued + 1 == self.wake_at:  # not sooner: see WAKE_AT_MESSAGES
+            # not sooner (WAKE_AT_MESSAGES), but at once while large samples fill the bytes
+            if queued + 1 == self.wake_at or 2 * self._bytes > self.max_bytes:
                 self._ready.notify()
             return True
 
     def take(self, timeout_s: float, max_items: int = 512) -> list[QueuedSample]:
         """Up to ``max_items`` samples, oldest first, after waiting up to ``timeout_s``
-        (less when ``wake_at`` samples are queued or the queue closes)."""
+        (less when ``wake_at`` samples or half of ``max_bytes`` are queued, or the queue
+        closes)."""
         with self._ready:
-            if len(self._queue) < self.wake_at and not self._closed:
+            if (
+                len(self._queue) < self.wake_at
+                and 2 * self._bytes <= self.max_bytes
+                and not (self._closed)
+            ):
                 self._ready.wait(timeout_s)
             batch: list[QueuedSample] = []
             while self._queue and len(batch) < max_items:

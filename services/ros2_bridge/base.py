@@ -23,6 +23,7 @@ from __future__ import annotations
 import threading
 import time
 
+import msgspec
 import zenoh
 
 from common.bus import BusCounters, Publisher
@@ -98,6 +99,8 @@ class RobotBase:
             if old is not None and _same_map(old, grid):
                 return  # the same map again (a latched map comes to each late subscriber)
             self.map_revision += 1
+            if msg.revision != self.map_revision:  # another map came in between
+                msg = msgspec.structs.replace(msg, revision=self.map_revision)
             self._grid, self._map_payload = grid, encode(msg)
             self._tracker = ScanTracker(grid)
         self._maps.publish(msg)  # the bridge's own map subscriber hands it to the core too

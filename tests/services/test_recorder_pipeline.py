@@ -191,7 +191,8 @@ def test_counter_names_too_long_for_a_status_stay_in_the_metadata(tmp_path: Path
 def test_the_writer_is_woken_by_a_batch_or_the_close_not_by_each_sample() -> None:
     queue = SampleQueue(wake_at=4)
     taken: list[list[QueuedSample]] = []
-    waiter = threading.Thread(target=lambda: taken.append(queue.take(WAIT_S)))
+    # its own timeout far beyond the joins below: only a wake-up ends it in time
+    waiter = threading.Thread(target=lambda: taken.append(queue.take(10 * WAIT_S)), daemon=True)
     waiter.start()
     for i in range(3):
         queue.offer(TOPICS.odom, _odom(i), i, ODOM_ENCODING)
@@ -200,8 +201,22 @@ def test_the_writer_is_woken_by_a_batch_or_the_close_not_by_each_sample() -> Non
     queue.offer(TOPICS.odom, _odom(3), 3, ODOM_ENCODING)
     waiter.join(WAIT_S)
     assert not waiter.is_alive() and [s.receive_ns for s in taken[0]] == [0, 1, 2, 3]
-    closer = threading.Thread(target=lambda: taken.append(queue.take(WAIT_S)))
+    closer = threading.Thread(target=lambda: taken.append(queue.take(10 * WAIT_S)), daemon=True)
     closer.start()
     queue.close()
     closer.join(WAIT_S)
     assert not closer.is_alive() and taken[1] == []
+
+
+def test_large_samples_wake_the_writer_before_the_batch_is_full() -> None:
+    queue = SampleQueue(max_bytes=1_000, wake_at=100)
+    taken: list[list[QueuedSample]] = []
+    # its own timeout far beyond the joins below: only a wake-up ends it in time
+    waiter = threading.Thread(target=lambda: taken.append(queue.take(10 * WAIT_S)), daemon=True)
+    waiter.start()
+    queue.offer(TOPICS.odom, b"x" * 400, 0, ODOM_ENCODING)
+    waiter.join(0.3)
+    assert waiter.is_alive()  # 400 of 1000 bytes, 1 of 100 samples: it sleeps on
+    queue.offer(TOPICS.odom, b"x" * 200, 1, ODOM_ENCODING)  # 600 bytes: past half
+    waiter.join(WAIT_S)
+    assert not waiter.is_alive() and [s.receive_ns for s in taken[0]] == [0, 1]

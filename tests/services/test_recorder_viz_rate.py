@@ -60,7 +60,7 @@ def test_each_key_is_thinned_on_its_own_and_a_10_hz_loop_with_jitter_is_drawn_wh
     recorder = McapRecorder(path)
     core = RecorderCore(recorder, TOPICS, viz=VizOptions(max_rate_hz=20.0))
     other = Topics("vizrate", "other").odom
-    for i in range(100):  # two robots at 1 kHz, interleaved: 5 drawings each in 0.1 s
+    for i in range(100):  # two robots at 1 kHz for 0.1 s, interleaved: 2 drawings each
         core.on_sample(TOPICS.odom, _odom(i), receive_ns=10**12 + i * MS)
         core.on_sample(other, _odom(i), receive_ns=10**12 + i * MS)
     recorder.close()
