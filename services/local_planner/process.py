@@ -6,7 +6,8 @@ One robot (``--robot NAME``, the default): everything on the main thread.  Sever
 (``--robots r1,r2,...`` of a fleet scenario): one thread per robot, each on the wire
 exactly what a process of its own would be (its keys ``{ns}/{name}/...``, its service
 name ``local_planner.{name}`` for liveliness and status, its own subscribers and
-publishers), all on ONE Zenoh session: one set of Zenoh's threads and one connection
+publishers; their DWA steps one at a time, oldest tick first, :mod:`.turns`), all on ONE
+Zenoh session: one set of Zenoh's threads and one connection
 to the hub for the process, and a sample several hosted robots subscribe to (a map
 tile's plans, the clock) crosses the network once.  Under ``--secure`` the process
 joins as one user holding every hosted robot's rights (:mod:`antnav.up_secure`).  The
@@ -44,6 +45,7 @@ from common.topics import local_planner_service
 from services.local_planner.core import LocalPlannerSettings
 from services.local_planner.plan_asking import FIRST_PLAN_PATIENCE_S, REPLAN_PATIENCE_S
 from services.local_planner.service import LocalPlannerService
+from services.local_planner.turns import TickTurns
 from services.local_planner.warm_up import warm_up
 
 log = logging.getLogger("antnav.local_planner")
@@ -80,10 +82,11 @@ def serve_robot(
     shutdown: threading.Event,
     kernels_ready: Callable[[], object],
     shared: zenoh.Session | None = None,
+    turns: TickTurns | None = None,
 ) -> int:
     """One robot's local planner until ``shutdown``, on its own session or the process's
-    ``shared`` one; ``kernels_ready`` returns once the DWA kernels are compiled (it
-    compiles them, for a single robot)."""
+    ``shared`` one (and the hosted robots' ``turns``); ``kernels_ready`` returns once the
+    DWA kernels are compiled (it compiles them, for a single robot)."""
     topics = options.topics
     service_name = local_planner_service(topics.robot)
     began = time.perf_counter()
@@ -99,6 +102,7 @@ def serve_robot(
             # --first-plan-patience-s / --replan-patience-s, where the parser has them
             first_plan_patience_s=getattr(args, "first_plan_patience_s", FIRST_PLAN_PATIENCE_S),
             replan_patience_s=getattr(args, "replan_patience_s", REPLAN_PATIENCE_S),
+            turns=turns,
         )
         try:
             # The last status, with the final counters, on every way out (a signal while
@@ -146,6 +150,7 @@ def _serve_on(
 ) -> int:
     warmed = threading.Event()
     failures: list[BaseException] = []
+    turns = TickTurns()
 
     def kernels_ready() -> None:
         while not warmed.wait(JOIN_POLL_S) and not shutdown.is_set():
@@ -154,7 +159,7 @@ def _serve_on(
     def serve(robot: LocalPlannerSettings) -> None:
         try:
             own = dataclasses.replace(options, robot=robot.robot)
-            serve_robot(args, own, robot, shutdown, kernels_ready, session)
+            serve_robot(args, own, robot, shutdown, kernels_ready, session, turns)
         except BaseException as err:  # one robot's failure stops the process
             failures.append(err)
             shutdown.set()

@@ -43,6 +43,8 @@ import logging
 import math
 import threading
 import time
+from contextlib import nullcontext
+from functools import partial
 from typing import Any
 
 import zenoh
@@ -83,6 +85,7 @@ from services.local_planner.plan_asking import (
     PlanAsking,
 )
 from services.local_planner.plan_queries import fetch_map, query_plan
+from services.local_planner.turns import TickTurns
 from services.local_planner.warm_up import warm_up
 
 SIMULATOR = "simulator"
@@ -117,7 +120,9 @@ class LocalPlannerService(PlanAsking):
         counters: BusCounters,
         first_plan_patience_s: float = FIRST_PLAN_PATIENCE_S,
         replan_patience_s: float = REPLAN_PATIENCE_S,
+        turns: TickTurns | None = None,
     ) -> None:
+        """``turns``: the process's, when it hosts several robots (:mod:`.turns`)."""
         self.session = session
         self.topics = topics
         self.settings = settings
@@ -127,6 +132,9 @@ class LocalPlannerService(PlanAsking):
         self.shutdown = shutdown
         self.counters = counters
         self.core = LocalPlannerCore(settings)
+        self._turns = turns
+        fleet = settings.fleet
+        self._place = fleet.index(settings.robot) if settings.robot in fleet else 0
         self.latency = LatencyCompensation(settings.limits, settings.control_period_s)
         self.inbox = Inbox()
         self.simulator_alive = threading.Event()
@@ -167,57 +175,18 @@ class LocalPlannerService(PlanAsking):
         """An odometry tick refused as too far ahead: the next one may confirm it."""
         self._answered: TickOutputs | None = None
         """What the last answered tick published."""
+        on = partial(TypedSubscriber, session, counters=counters)
+        world = self.simulator
         self._subscribers: list[TypedSubscriber[Any]] = [
-            TypedSubscriber(
-                session,
-                topics.map,
-                MapMsg,
-                lambda m: self.inbox.put("map", m),
-                counters=counters,
-                senders=self.map_servers,
-            ),
-            TypedSubscriber(
-                session,
-                topics.sensed,
-                SensedObstaclesMsg,
-                self.inbox.put_sensed,
-                counters=counters,
-                senders=self.simulator,
-            ),
-            TypedSubscriber(
-                session,
-                topics.odom,
-                Odometry,
-                self._on_odometry,
-                counters=counters,
-                senders=self.simulator,
-            ),
+            on(topics.map, MapMsg, lambda m: self.inbox.put("map", m), senders=self.map_servers),
+            on(topics.sensed, SensedObstaclesMsg, self.inbox.put_sensed, senders=world),
+            on(topics.odom, Odometry, self._on_odometry, senders=world),
             # A callback, not a polled ring: a stranger's flood could fill the ring first.
-            TypedSubscriber(
-                session,
-                topics.clock,
-                ClockTick,
-                self._on_clock,
-                counters=counters,
-                senders=self.simulator,
-            ),
+            on(topics.clock, ClockTick, self._on_clock, senders=world),
             # Goals are the user's: from any session (under --secure, the ACL decides who).
-            TypedSubscriber(
-                session,
-                topics.goal,
-                NavigationGoal,
-                self.inbox.put_goal,
-                counters=counters,
-            ),
-            TypedSubscriber(
-                session,
-                topics.goal_cancel,
-                GoalCancel,
-                lambda m: self.inbox.put("cancel", m),
-                counters=counters,
-            ),
+            on(topics.goal, NavigationGoal, self.inbox.put_goal),
+            on(topics.goal_cancel, GoalCancel, lambda m: self.inbox.put("cancel", m)),
         ]
-
         self.peer_links = PeerLinks(session, topics, self.core, counters)
 
     def _on_odometry(self, msg: Odometry) -> None:
@@ -374,7 +343,8 @@ class LocalPlannerService(PlanAsking):
                 log.warning("tick %d: no sensor reading; stepping with an empty one", odom.tick)
         self.peer_links.wait(odom, self.clock_mode)  # lockstep: the plans of the tick before
         mission_before = self.core.mission
-        decision = self.core.on_odometry(odom)
+        with self._turns.turn((odom.tick, self._place)) if self._turns else nullcontext():
+            decision = self.core.on_odometry(odom)
         if self.core.mission != mission_before:
             self._reset_replan_backoff()  # a new mission starts with no back-off
             self.stats["missions"] += 1

@@ -1,0 +1,105 @@
+"""The hosted robots' DWA steps take turns: one at a time, the oldest tick first, then the
+fleet's order (services/local_planner/turns.py)."""
+
+from __future__ import annotations
+
+import threading
+import time
+from collections.abc import Callable
+
+import pytest
+
+from services.local_planner.turns import TickTurns, TurnKey
+
+DEADLINE_S = 30.0
+
+
+def wait_until(condition: Callable[[], bool], what: str) -> None:
+    end = time.monotonic() + DEADLINE_S
+    while not condition():
+        assert time.monotonic() < end, f"timed out waiting for {what}"
+        time.sleep(0.005)
+
+
+def start_waiters(
+    turns: TickTurns, keys: list[TurnKey], order: list[TurnKey]
+) -> list[threading.Thread]:
+    def step(key: TurnKey) -> None:
+        with turns.turn(key):
+            order.append(key)
+            time.sleep(0.01)  # a step takes a while: the others must still wait their turn
+
+    threads = []
+    for key in keys:
+        thread = threading.Thread(target=step, args=(key,), daemon=True)
+        thread.start()
+        threads.append(thread)
+        # one at a time, so the arrival order is the one given (which is not the key order)
+        wait_until(lambda count=len(threads): turns.waiting == count, "the waiters")  # noqa: B008
+    return threads
+
+
+def test_waiting_steps_go_oldest_tick_first_then_in_fleet_order() -> None:
+    turns = TickTurns()
+    order: list[TurnKey] = []
+    holding = threading.Event()
+    release = threading.Event()
+
+    def first() -> None:
+        with turns.turn((5, 3)):
+            holding.set()
+            release.wait(DEADLINE_S)
+
+    holder = threading.Thread(target=first, daemon=True)
+    holder.start()
+    assert holding.wait(DEADLINE_S)
+    arrival = [(7, 1), (6, 2), (7, 0), (6, 0)]
+    threads = start_waiters(turns, arrival, order)
+    assert order == []  # nobody steps while one holds the turn
+    release.set()
+    for thread in [holder, *threads]:
+        thread.join(DEADLINE_S)
+    assert order == [(6, 0), (6, 2), (7, 0), (7, 1)]
+    assert turns.waiting == 0
+
+
+def test_a_free_turn_is_taken_at_once_and_steps_never_overlap() -> None:
+    turns = TickTurns()
+    inside = 0
+    most_inside = 0
+    guard = threading.Lock()
+
+    def step(place: int) -> None:
+        nonlocal inside, most_inside
+        for tick in range(20):
+            with turns.turn((tick, place)):
+                with guard:
+                    inside += 1
+                    most_inside = max(most_inside, inside)
+                time.sleep(0.001)
+                with guard:
+                    inside -= 1
+
+    threads = [threading.Thread(target=step, args=(place,), daemon=True) for place in range(4)]
+    for thread in threads:
+        thread.start()
+    for thread in threads:
+        thread.join(DEADLINE_S)
+    assert not any(thread.is_alive() for thread in threads)
+    assert most_inside == 1
+    with turns.turn((0, 0)):  # free again
+        pass
+
+
+def test_an_error_in_a_step_frees_the_turn() -> None:
+    turns = TickTurns()
+    with pytest.raises(RuntimeError), turns.turn((1, 0)):
+        raise RuntimeError("the step failed")
+    done = threading.Event()
+
+    def next_step() -> None:
+        with turns.turn((2, 0)):
+            done.set()
+
+    threading.Thread(target=next_step, daemon=True).start()
+    assert done.wait(DEADLINE_S)
