@@ -73,6 +73,7 @@ from common.topics import Topics
 from services.local_planner.core import (
     LocalPlannerCore,
     LocalPlannerSettings,
+    OdometryDecision,
     TickOutputs,
 )
 from services.local_planner.inbox import Event, Inbox
@@ -345,6 +346,13 @@ class LocalPlannerService(PlanAsking):
         mission_before = self.core.mission
         with self._turns.turn((odom.tick, self._place)) if self._turns else nullcontext():
             decision = self.core.on_odometry(odom)
+            if decision.plan_request is None:  # its command leaves before the next robot steps
+                self._answer(odom, decision, mission_before)
+                return
+        self._answer(odom, decision, mission_before)  # a plan to wait for: not in the turn
+
+    def _answer(self, odom: Odometry, decision: OdometryDecision, mission_before: int) -> None:
+        """The tick's plan query, if any, then its command, plan and status."""
         if self.core.mission != mission_before:
             self._reset_replan_backoff()  # a new mission starts with no back-off
             self.stats["missions"] += 1

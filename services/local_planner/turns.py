@@ -10,8 +10,12 @@ then the fleet's order (the order the simulator publishes) — each robot's step
 about the same moment of every tick: the first robot's soon after the tick, the last
 one's after the others' steps, each of them regular.
 
-Only the step itself (the core's DWA and navigator) takes a turn; waiting for a sensor
-reading or a plan does not, so a robot that waits never holds the others back.
+The step (the core's DWA and navigator) and its answer (command, trajectory, status) take
+the turn, so a robot's command leaves before the next robot steps; waiting for a sensor
+reading, or for a plan from the global planner, does not, so a robot that waits never
+holds the others back.  A 32-robot realtime fleet in two processes, recorder on (session
+15, alternating runs): worst robot's p99 150 and 150 ms against 215 and 170 ms for turns
+that woke every waiter and published after the turn.
 """
 
 from __future__ import annotations
@@ -25,38 +29,53 @@ TurnKey = tuple[int, int]
 
 
 class TickTurns:
-    """A lock granted to the waiting thread of the smallest :data:`TurnKey`."""
+    """A lock granted to the waiting thread of the smallest :data:`TurnKey`.
+
+    A release hands the turn straight to that thread and wakes it alone: waking every
+    waiter to let each see whose turn it is would have them all ask for the GIL while
+    the next robot steps.
+    """
 
     def __init__(self) -> None:
-        self._changed = threading.Condition()
-        self._waiting: list[TurnKey] = []
+        self._lock = threading.Lock()
+        self._waiting: dict[TurnKey, threading.Event] = {}
         self._held = False
 
     @property
     def waiting(self) -> int:
         """How many threads wait for a turn now."""
-        with self._changed:
+        with self._lock:
             return len(self._waiting)
 
     @contextlib.contextmanager
     def turn(self, key: TurnKey) -> Iterator[None]:
         """Hold the turn for the body; waits while another holds it or a smaller key waits."""
-        with self._changed:
-            self._waiting.append(key)
+        granted: threading.Event | None = None
+        with self._lock:
+            if self._held:
+                granted = self._waiting[key] = threading.Event()
+            else:
+                self._held = True
+        if granted is not None:
             try:
-                self._changed.wait_for(lambda: not self._held and min(self._waiting) == key)
+                granted.wait()
             except BaseException:
-                self._waiting.remove(key)
-                self._changed.notify_all()  # the next smallest key may step now
+                with self._lock:
+                    handed = self._waiting.pop(key, None) is None  # granted meanwhile
+                if handed:
+                    self._release()
                 raise
-            self._waiting.remove(key)
-            self._held = True
         try:
             yield
         finally:
-            with self._changed:
+            self._release()
+
+    def _release(self) -> None:
+        with self._lock:
+            if self._waiting:
+                self._waiting.pop(min(self._waiting)).set()  # still held: now by that thread
+            else:
                 self._held = False
-                self._changed.notify_all()
 
 
 __all__ = ["TickTurns", "TurnKey"]
