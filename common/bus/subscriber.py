@@ -75,8 +75,9 @@ class TypedSubscriber(Generic[M]):
     are refused when taken, as ever): a secure deployment keeps strangers off the key.
 
     With ``keyed`` the handler is called as ``handler(key, msg)`` (a wildcard key whose
-    samples name their sender, with a :class:`TokenHoldersByKey` as ``senders``); with
-    ``remote_only`` it never gets what its own session puts.
+    samples name their sender, with a :class:`TokenHoldersByKey` as ``senders``); a sample whose key
+    ``ignored_key`` holds true of is dropped unread and uncounted (a robot's own
+    announcement on a wildcard key that other robots of its session use too).
     """
 
     def __init__(
@@ -91,7 +92,7 @@ class TypedSubscriber(Generic[M]):
         senders: TokenHolders | TokenHoldersByKey | None = None,
         polled: int | None = None,
         keyed: bool = False,
-        remote_only: bool = False,
+        ignored_key: Callable[[str], bool] | None = None,
     ) -> None:
         self.key = key
         self.cls = cls
@@ -103,6 +104,7 @@ class TypedSubscriber(Generic[M]):
         self._keyed = keyed
         self._counters = counters
         self._senders = senders
+        self._ignored_key = ignored_key
         self._lock = threading.Lock()
         self._parked: deque[tuple[float, str, str, M]] = deque()
         """(deadline, sender, key, message) of messages whose sender's token is not known yet."""
@@ -112,15 +114,10 @@ class TypedSubscriber(Generic[M]):
             senders.add_listener(self._on_holders)
         self._ring: zenoh.Handler[zenoh.Sample] | None = None
         self._ring_size = polled or 0
-        origin = zenoh.Locality.REMOTE if remote_only else None
         if polled is None:
-            self._subscriber = session.declare_subscriber(
-                key, self._on_sample, allowed_origin=origin
-            )
+            self._subscriber = session.declare_subscriber(key, self._on_sample)
         else:
-            ring = session.declare_subscriber(
-                key, zenoh.handlers.RingChannel(polled), allowed_origin=origin
-            )
+            ring = session.declare_subscriber(key, zenoh.handlers.RingChannel(polled))
             self._ring = ring.handler
             self._subscriber = ring  # type: ignore[assignment]  # only undeclared
 
@@ -152,6 +149,8 @@ class TypedSubscriber(Generic[M]):
             if sample.kind != zenoh.SampleKind.PUT:
                 return
             key = str(sample.key_expr)
+            if self._ignored_key is not None and self._ignored_key(key):
+                return
             try:
                 msg = decode(sample.payload.to_bytes(), self.cls)
             except MessageError as err:

@@ -98,7 +98,9 @@ class NearPlanLinks:
                     senders=self._senders,
                     polled=self._ring,
                     keyed=True,
-                    remote_only=True,  # its own plan goes on its tile too: not a peer's
+                    # Its own plan goes on its tile too: not a peer's.  Not by origin (the
+                    # robots one process hosts share its session, and hear each other).
+                    ignored_key=self._own_key,
                 )
         self.tile = tile
 
@@ -106,6 +108,9 @@ class NearPlanLinks:
     def subscribed(self) -> int:
         """How many tiles are subscribed to now."""
         return len(self._subscribers)
+
+    def _own_key(self, key: str) -> bool:
+        return self._topics.robot_of_near_plan(key) == self._topics.robot
 
     def _deliver(self, key: str, msg: LocalPlan) -> None:
         robot = self._topics.robot_of_near_plan(key)

@@ -165,6 +165,51 @@ def test_a_robot_hears_the_plans_of_its_tiles_only_and_only_from_their_robots() 
                 s.close()
 
 
+def test_robots_hosted_on_one_session_hear_each_other_but_not_themselves() -> None:
+    """The robots one process hosts share its session (``--robots``): each hears the
+    others' tile plans (session 15: they were filtered out by origin, so co-hosted robots
+    saw each other only as sensed discs and two of them met head-on), not its own."""
+    side = tile_side_m(REACH_M, ROUTE_M)
+    with open_local_hub(namespace=unique_namespace("peer-tiles-hosted")) as hub:
+        ns = hub.bus.namespace
+        host = open_unwatched_session(hub.bus.client_options())
+        names = ("a", "b")
+        tokens = [declare_alive(host, Topics(ns), local_planner_service(n)) for n in names]
+        holders = {n: TokenHolders(host, Topics(ns), local_planner_service(n)) for n in names}
+        heard = {n: _Heard() for n in names}
+        counters = BusCounters()
+        links = {}
+        try:
+            for holder in holders.values():
+                assert holder.wait(WAIT_S)
+            for name in names:
+                peers = {n: h for n, h in holders.items() if n != name}
+                senders = TokenHoldersByKey(peers, Topics(ns, name).robot_of_near_plan, "planner")
+                links[name] = NearPlanLinks(
+                    host, Topics(ns, name), senders, heard[name], counters, side, ring=16
+                )
+                links[name].follow(1.0, 1.0)
+            for tick in range(1, 40):
+                links["a"].announce(_plan(1.0, 1.0, 0.0, tick))
+                links["b"].announce(_plan(2.0, 1.0, 0.0, tick))
+                for link in links.values():
+                    link.poll()
+                if all(heard[n].plans for n in names):
+                    break
+                time.sleep(0.1)
+            assert {robot for robot, _ in heard["a"].plans} == {"b"}
+            assert {robot for robot, _ in heard["b"].plans} == {"a"}
+            assert _foreign(counters) == 0  # its own plans are not refused as a stranger's
+        finally:
+            for link in links.values():
+                link.undeclare()
+            for t in tokens:
+                t.undeclare()
+            for h in holders.values():
+                h.undeclare()
+            host.close()
+
+
 @pytest.mark.parametrize("key", ["ns/@near/1/2/r1", "ns/@near/-1/0/r1"])
 def test_a_near_plan_key_names_its_robot(key: str) -> None:
     topics = Topics("ns", "r1")
