@@ -41,7 +41,15 @@ from typing import TYPE_CHECKING
 from antnav.errors import EXIT_BAD_INPUT, EXIT_NO_RESULT, EXIT_OK, CliError
 from antnav.launcher import Deployment, default_log_dir
 from antnav.navigate_command import resolve_scenario
-from antnav.up_fleet import FleetOutcomes, check_fleet_arguments, planner_processes, ready_names
+from antnav.up_fleet import (
+    AUTO,
+    FleetOutcomes,
+    check_fleet_arguments,
+    planner_processes,
+    ready_names,
+    resolve_robots_per_process,
+    robots_per_process_arg,
+)
 from antnav.up_outcome import mission_result, print_result
 from antnav.up_recording import (
     RECORDER_ERROR_PREFIX,
@@ -121,11 +129,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument(
         "--robots-per-process",
-        type=positive_int,
-        default=1,
+        type=robots_per_process_arg,
+        default=AUTO,
         metavar="K",
-        help="a fleet: K robots' local planners in each local planner process "
-        "(default %(default)s: a process per robot)",
+        help="a fleet: K robots' local planners in each local planner process (default "
+        "auto: a process per robot, but a realtime fleet of more than 8 robots per core "
+        "shares as many processes as cores)",
     )
     parser.add_argument(
         "--planner-replicas",
@@ -239,6 +248,7 @@ def run(args: argparse.Namespace) -> int:
     except ScenarioError as err:
         raise CliError("bad_scenario", str(err)) from None
     check_fleet_arguments(args, is_fleet=scenario.is_fleet)
+    args.robots_per_process = resolve_robots_per_process(args, len(scenario.fleet()))
     if args.ros2 and args.secure:
         raise CliError("bad_argument", "--ros2 with --secure: not yet (the bridge has no user)")
     record = None

@@ -3,7 +3,9 @@
 One local planner process per robot (``local_planner.{name}``), or with
 ``--robots-per-process K`` one per K robots (``local_planners.{n}``, each hosting its
 robots with ``--robots``; see :func:`planner_processes` and
-:func:`antnav.up_command.service_arguments`); the simulator publishes each robot's
+:func:`antnav.up_command.service_arguments`).  The default, ``auto``, is one per robot
+but for a realtime fleet denser than the machine (:func:`auto_robots_per_process`); the
+simulator publishes each robot's
 :class:`MissionOutcome` on ``{ns}/{name}/outcome`` (only the simulator's are taken).
 The result has the shape of ``antnav navigate --json`` for a fleet: ``{"robots":
 [{"name": ..., <the outcome's fields>}, ...], "fleet": {...}}`` plus what the fleet cost
@@ -17,6 +19,8 @@ With ``--keep-running`` / ``--no-goal`` goals come at runtime, each to one robot
 from __future__ import annotations
 
 import argparse
+import math
+import os
 import sys
 import threading
 import time
@@ -28,6 +32,7 @@ import msgspec
 
 from antnav.errors import EXIT_NO_RESULT, EXIT_OK, CliError
 from antnav.up_outcome import outcome_dict
+from common.arguments import positive_int
 from common.topics import local_planner_service
 
 if TYPE_CHECKING:
@@ -41,13 +46,62 @@ if TYPE_CHECKING:
 
 PLANNER_GROUP = "local_planners"
 """Name of a process hosting several robots' local planners: ``local_planners.1``, ..."""
+AUTO = "auto"
+DENSE_ROBOTS_PER_CORE = 8
+"""A realtime fleet of more robots than this per core shares its planner processes (auto)."""
+
+
+def robots_per_process_arg(text: str) -> int | str:
+    """``--robots-per-process``: ``auto`` or a positive integer."""
+    return AUTO if text == AUTO else positive_int(text)
+
+
+def usable_cores() -> int:
+    """The cores this process may run on (its affinity, not the machine's count)."""
+    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
+
+
+def auto_robots_per_process(robots: int, *, realtime: bool, cores: int) -> int:
+    """``--robots-per-process auto``: a process per robot (as on real robots), unless a
+    realtime fleet has more than :data:`DENSE_ROBOTS_PER_CORE` robots per core; then as many
+    processes as cores, sharing the robots.
+
+    Why: on a machine with far fewer cores than robots, one process per robot is a crowd
+    of interpreters and Zenoh runtimes woken by every tick at once, and the simulator's own
+    clock waits among them (32 robots on 2 cores, session 15, recorder on: the simulator's
+    tick interval p99 145 ms, the worst robot's command interval p99 190 and 210 ms; two
+    processes of 16 robots that step in turn, :mod:`services.local_planner.turns`: 145 and
+    140 ms).  A lockstep clock waits for every answer, so there the crowd costs time, never
+    a period: one per robot.
+    """
+    if not realtime or robots <= DENSE_ROBOTS_PER_CORE * cores:
+        return 1
+    return math.ceil(robots / cores)
+
+
+def resolve_robots_per_process(args: argparse.Namespace, robots: int) -> int:
+    """``args.robots_per_process`` as a number (``auto`` decided here, said on stderr)."""
+    chosen = getattr(args, "robots_per_process", 1)
+    if chosen != AUTO:
+        return int(chosen)
+    cores = usable_cores()
+    per_process = auto_robots_per_process(
+        robots, realtime=bool(getattr(args, "realtime", False)), cores=cores
+    )
+    if per_process > 1 and not getattr(args, "quiet", False):
+        print(
+            f"antnav up: {robots} robots in realtime on {cores} cores: {per_process} robots' "
+            "planners per process (--robots-per-process 1: a process per robot)",
+            file=sys.stderr,
+        )
+    return per_process
 
 
 def check_fleet_arguments(args: argparse.Namespace, *, is_fleet: bool) -> None:
     """A one-line error for an option the scenario does not take."""
     if is_fleet and getattr(args, "ros2", None):
         raise CliError("bad_argument", "--ros2: one robot's scenario only (not yet a fleet)")
-    if not is_fleet and getattr(args, "robots_per_process", 1) != 1:
+    if not is_fleet and getattr(args, "robots_per_process", 1) not in (1, AUTO):
         raise CliError(
             "bad_argument", "--robots-per-process: only for a fleet scenario ([[robots]])"
         )
@@ -258,9 +312,15 @@ class FleetOutcomes:
 
 
 __all__ = [
+    "AUTO",
+    "DENSE_ROBOTS_PER_CORE",
     "PLANNER_GROUP",
     "FleetOutcomes",
+    "auto_robots_per_process",
     "check_fleet_arguments",
     "planner_processes",
     "ready_names",
+    "resolve_robots_per_process",
+    "robots_per_process_arg",
+    "usable_cores",
 ]
