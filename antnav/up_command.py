@@ -216,7 +216,7 @@ def service_arguments(
             service_args[global_planner_service(name)] = ["--replica", name]
     if robots:  # a fleet: one local planner process per robot, or per K robots
         planner_args = service_args.pop("local_planner")
-        per_process = getattr(args, "robots_per_process", 1)
+        per_process = resolve_robots_per_process(args, len(robots))  # run() did: a number
         for process, hosted in planner_processes(robots, per_process).items():
             which = ["--robot", hosted[0]] if per_process <= 1 else ["--robots", ",".join(hosted)]
             service_args[process] = [*planner_args, *which]

@@ -4,10 +4,11 @@ fleet denser than the machine shares as many processes as cores (antnav/up_fleet
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
 
 import pytest
 
-from antnav.up_command import add_arguments
+from antnav.up_command import add_arguments, service_arguments
 from antnav.up_fleet import (
     AUTO,
     DENSE_ROBOTS_PER_CORE,
@@ -74,3 +75,16 @@ def test_resolving_auto_says_what_it_chose(capsys: pytest.CaptureFixture[str]) -
 def test_a_bad_count_is_refused_by_the_parser(text: str) -> None:
     with pytest.raises(SystemExit):
         parse("--robots-per-process", text)
+
+
+def test_the_services_arguments_take_auto_as_the_launcher_does() -> None:
+    """A caller that builds the deployment from parsed arguments without ``run()`` (the
+    network-namespace fleet test) gets the same processes."""
+    few = [f"r{i}" for i in range(3)]
+    processes = service_arguments(parse(), Path("fleet.toml"), None, few)
+    assert {f"local_planner.{name}" for name in few} <= set(processes)
+    dense = [f"r{i:03d}" for i in range(DENSE_ROBOTS_PER_CORE * usable_cores() + 1)]
+    hosted = service_arguments(parse("--realtime", "--quiet"), Path("fleet.toml"), None, dense)
+    groups = [name for name in hosted if name.startswith("local_planners.")]
+    assert len(groups) == usable_cores()
+    assert not any(name.startswith("local_planner.") for name in hosted)
