@@ -42,7 +42,6 @@ from antnav.errors import EXIT_BAD_INPUT, EXIT_NO_RESULT, EXIT_OK, CliError
 from antnav.launcher import Deployment, default_log_dir
 from antnav.navigate_command import resolve_scenario
 from antnav.up_fleet import (
-    AUTO,
     FleetOutcomes,
     check_fleet_arguments,
     planner_processes,
@@ -130,11 +129,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--robots-per-process",
         type=robots_per_process_arg,
-        default=AUTO,
+        default=1,
         metavar="K",
         help="a fleet: K robots' local planners in each local planner process (default "
-        "auto: a process per robot, but a realtime fleet of more than 8 robots per core "
-        "shares as many processes as cores)",
+        "%(default)s: a process per robot; auto: a realtime fleet of more than 8 robots per "
+        "core shares as many processes as cores, steadier on a quiet machine, worse beside "
+        "other load)",
     )
     parser.add_argument(
         "--planner-replicas",
