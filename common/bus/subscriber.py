@@ -75,9 +75,9 @@ class TypedSubscriber(Generic[M]):
     are refused when taken, as ever): a secure deployment keeps strangers off the key.
 
     With ``keyed`` the handler is called as ``handler(key, msg)`` (a wildcard key whose
-    samples name their sender, with a :class:`TokenHoldersByKey` as ``senders``); a sample whose key
-    ``ignored_key`` holds true of is dropped unread and uncounted (a robot's own
-    announcement on a wildcard key that other robots of its session use too).
+    samples name their sender, with a :class:`TokenHoldersByKey` as ``senders``).  A
+    sample whose key ``ignored_key`` holds true of is dropped unread and uncounted (a
+    robot's own announcement on a wildcard key that other robots of its session use too).
     """
 
     def __init__(

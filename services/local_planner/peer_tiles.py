@@ -76,6 +76,7 @@ class NearPlanLinks:
         self._on_plan = on_plan
         self._counters = counters
         self._ring = ring
+        self._own_suffix = f"/{topics.robot}"
         self._subscribers: dict[Tile, TypedSubscriber[LocalPlan]] = {}
         self._publishers: dict[Tile, Publisher[LocalPlan]] = {}
 
@@ -110,7 +111,8 @@ class NearPlanLinks:
         return len(self._subscribers)
 
     def _own_key(self, key: str) -> bool:
-        return self._topics.robot_of_near_plan(key) == self._topics.robot
+        """Its own announcement: a tile key ends in the sender's name (no '/' in names)."""
+        return key.endswith(self._own_suffix)
 
     def _deliver(self, key: str, msg: LocalPlan) -> None:
         robot = self._topics.robot_of_near_plan(key)

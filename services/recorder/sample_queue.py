@@ -158,7 +158,7 @@ class SampleQueue:
             if (
                 len(self._queue) < self.wake_at
                 and 2 * self._bytes <= self.max_bytes
-                and not (self._closed)
+                and not self._closed
             ):
                 self._ready.wait(timeout_s)
             batch: list[QueuedSample] = []

@@ -189,13 +189,15 @@ def test_robots_hosted_on_one_session_hear_each_other_but_not_themselves() -> No
                     host, Topics(ns, name), senders, heard[name], counters, side, ring=16
                 )
                 links[name].follow(1.0, 1.0)
-            for tick in range(1, 40):
+            deadline = time.monotonic() + WAIT_S
+            tick = 0
+            while not all(heard[n].plans for n in names):
+                assert time.monotonic() < deadline, "timed out waiting for the plans"
+                tick += 1
                 links["a"].announce(_plan(1.0, 1.0, 0.0, tick))
                 links["b"].announce(_plan(2.0, 1.0, 0.0, tick))
                 for link in links.values():
                     link.poll()
-                if all(heard[n].plans for n in names):
-                    break
                 time.sleep(0.1)
             assert {robot for robot, _ in heard["a"].plans} == {"b"}
             assert {robot for robot, _ in heard["b"].plans} == {"a"}
