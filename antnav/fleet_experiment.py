@@ -12,8 +12,8 @@ so both modes meet the same fleets:
 ``--clock lockstep`` runs every robot in one process in lockstep
 (:func:`antnav.navigation.navigate_fleet`) and times the whole run.  ``--clock realtime``
 deploys each fleet as ``antnav up --realtime`` would (every service its own process, a
-local planner process per robot, or per ``--robots-per-process`` robots, the recorder
-on), at 10 Hz of the wall clock, and adds what only that measures
+local planner process per robot, or per ``--robots-per-process`` robots, ``auto`` by
+default as there; the recorder on), at 10 Hz of the wall clock, and adds what only that measures
 (:class:`antnav.fleet_report.RealtimeFigures`): the cmd_vel interval per robot as the
 simulator saw the commands arrive, and the CPU of each robot's planner.
 
@@ -47,6 +47,7 @@ from antnav.fleet_report import (
     plot_fleet_cost,
     summarise,
 )
+from antnav.up_fleet import AUTO, robots_per_process_arg
 from common.arguments import positive_int
 
 if TYPE_CHECKING:
@@ -97,8 +98,9 @@ def add_arguments(experiments: argparse._SubParsersAction) -> None:  # type: ign
         "service its own process at 10 Hz (adds cmd_vel intervals and CPU per robot)",
     )  # fmt: skip
     fleet.add_argument(
-        "--robots-per-process", type=positive_int, default=1, metavar="K",
-        help="--clock realtime: K robots' local planners per process (default 1)",
+        "--robots-per-process", type=robots_per_process_arg, default=AUTO, metavar="K",
+        help="--clock realtime: K robots' local planners per process (default auto, as "
+        "antnav up)",
     )  # fmt: skip
     fleet.add_argument("--json", action="store_true", help="print fleet.json instead of the table")
     fleet.add_argument("--out", default="out/experiments", help="folder for fleet.md/.json/.png")
@@ -150,7 +152,9 @@ def run_lockstep(scenario: Scenario, mode: str, seed: int) -> FleetRunRecord:
     )
 
 
-def run_realtime(scenario: Scenario, mode: str, seed: int, per_process: int = 1) -> FleetRunRecord:
+def run_realtime(
+    scenario: Scenario, mode: str, seed: int, per_process: int | str = AUTO
+) -> FleetRunRecord:
     """``scenario`` deployed with ``antnav up --realtime`` (a subprocess: its own services,
     hub and recording, in a temporary folder), its JSON read back."""
     import subprocess
@@ -291,7 +295,7 @@ def _command(args: argparse.Namespace) -> str:
         command += f" --map {args.map}"
     if args.clock != "lockstep":
         command += f" --clock {args.clock}"
-    if args.clock == "realtime" and args.robots_per_process != 1:
+    if args.clock == "realtime" and args.robots_per_process != AUTO:
         command += f" --robots-per-process {args.robots_per_process}"
     return command
 

@@ -42,6 +42,7 @@ from antnav.errors import EXIT_BAD_INPUT, EXIT_NO_RESULT, EXIT_OK, CliError
 from antnav.launcher import Deployment, default_log_dir
 from antnav.navigate_command import resolve_scenario
 from antnav.up_fleet import (
+    AUTO,
     FleetOutcomes,
     check_fleet_arguments,
     planner_processes,
@@ -129,12 +130,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--robots-per-process",
         type=robots_per_process_arg,
-        default=1,
+        default=AUTO,
         metavar="K",
         help="a fleet: K robots' local planners in each local planner process (default "
-        "%(default)s: a process per robot; auto: a realtime fleet of more than 8 robots per "
-        "core shares as many processes as cores, steadier on a quiet machine, worse beside "
-        "other load)",
+        "auto: a process per robot, but a realtime fleet of more than 8 robots per core "
+        "shares as many processes as cores; 1: always a process per robot)",
     )
     parser.add_argument(
         "--planner-replicas",

@@ -3,8 +3,8 @@
 One local planner process per robot (``local_planner.{name}``), or with
 ``--robots-per-process K`` one per K robots (``local_planners.{n}``, each hosting its
 robots with ``--robots``; see :func:`planner_processes` and
-:func:`antnav.up_command.service_arguments`).  ``auto`` is one per robot but for a
-realtime fleet denser than the machine (:func:`auto_robots_per_process`); the
+:func:`antnav.up_command.service_arguments`).  The default, ``auto``, is one per robot
+but for a realtime fleet denser than the machine (:func:`auto_robots_per_process`); the
 simulator publishes each robot's
 :class:`MissionOutcome` on ``{ns}/{name}/outcome`` (only the simulator's are taken).
 The result has the shape of ``antnav navigate --json`` for a fleet: ``{"robots":
@@ -72,10 +72,11 @@ def auto_robots_per_process(robots: int, *, realtime: bool, cores: int) -> int:
     tick interval p99 145 ms, the worst robot's command interval p99 190 and 210 ms; two
     processes of 16 robots that step in turn, :mod:`services.local_planner.turns`: 145 and
     140 ms).  A lockstep clock waits for every answer, so there the crowd costs time, never
-    a period: one per robot.  Not the default: beside other load (one CPU hog) the two
-    processes' robots, stepping one at a time, answered up to 300 ms late and one robot
-    grazed a shelf in both such runs, while one process per robot ended 32/32 without a
-    contact (its p99 205/230 ms).
+    a period: one per robot.  Beside other load (one CPU hog) the hosted robots' ticks
+    wait longer for their turn; a tick that went stale meanwhile is skipped for the newer
+    one (:meth:`services.local_planner.service.LocalPlannerService.handle_odometry`), which
+    kept the two such runs of session 16 free of contacts (session 15, without it: a robot
+    grazed a shelf in both, its commands 2-3 periods late).
     """
     if not realtime or robots <= DENSE_ROBOTS_PER_CORE * cores:
         return 1

@@ -335,16 +335,23 @@ class LocalPlannerService(PlanAsking):
     def handle_odometry(self, odom: Odometry) -> None:
         """One tick: sensed reading, core step, plan queries, publications."""
         realtime = self.clock_mode == "realtime"
-        odom, lead_s = self.latency.carried_forward(odom) if realtime else (odom, 0.0)
+        sensed = None
         if not self.core.has_sensed(odom.tick):
             sensed = self.inbox.take_sensed(odom.tick, SENSED_WAIT_S)
-            if sensed is not None:
-                self.core.on_sensed(sensed_ahead(sensed, lead_s))
-            else:
+            if sensed is None:
                 log.warning("tick %d: no sensor reading; stepping with an empty one", odom.tick)
         self.peer_links.wait(odom, self.clock_mode)  # lockstep: the plans of the tick before
         mission_before = self.core.mission
         with self._turns.turn((odom.tick, self._place)) if self._turns else nullcontext():
+            if realtime and self.inbox.newer_odometry_queued(self.core.accepts_odometry):
+                # Gone stale while it waited (a hosted robot's turn on a busy machine): the
+                # newer tick is answered instead, from the robot's state now.
+                self.stats["odometry_skipped"] += 1
+                return
+            # Carried forward after the wait: the clock tells whether the command is late.
+            odom, lead_s = self.latency.carried_forward(odom) if realtime else (odom, 0.0)
+            if sensed is not None:
+                self.core.on_sensed(sensed_ahead(sensed, lead_s))
             decision = self.core.on_odometry(odom)
             if decision.plan_request is None:  # its command leaves before the next robot steps
                 self._answer(odom, decision, mission_before)

@@ -1,6 +1,5 @@
-"""`antnav up --robots-per-process auto`: a process per robot, but a realtime fleet denser
-than the machine shares as many processes as cores (antnav/up_fleet.py); the default is
-one per robot."""
+"""`antnav up --robots-per-process auto` (the default): a process per robot, but a realtime
+fleet denser than the machine shares as many processes as cores (antnav/up_fleet.py)."""
 
 from __future__ import annotations
 
@@ -54,9 +53,8 @@ def test_auto_never_leaves_more_processes_than_cores_in_a_dense_fleet() -> None:
             assert sorted(r for hosted in processes.values() for r in hosted) == names
 
 
-def test_the_default_is_one_per_robot_and_an_explicit_count_is_kept() -> None:
-    assert parse().robots_per_process == 1
-    assert parse("--robots-per-process", "auto").robots_per_process == AUTO
+def test_the_default_is_auto_and_an_explicit_count_is_kept() -> None:
+    assert parse().robots_per_process == AUTO
     explicit = parse("--realtime", "--robots-per-process", "1", "--quiet")
     assert resolve_robots_per_process(explicit, 500) == 1
     assert resolve_robots_per_process(parse("--robots-per-process", "3"), 5) == 3
@@ -64,15 +62,13 @@ def test_the_default_is_one_per_robot_and_an_explicit_count_is_kept() -> None:
 
 def test_resolving_auto_says_what_it_chose(capsys: pytest.CaptureFixture[str]) -> None:
     robots = DENSE_ROBOTS_PER_CORE * usable_cores() + 1
-    chosen = resolve_robots_per_process(parse("--realtime", "--robots-per-process", AUTO), robots)
+    chosen = resolve_robots_per_process(parse("--realtime"), robots)
     assert chosen > 1
     said = capsys.readouterr().err
     assert f"{robots} robots in realtime" in said and "--robots-per-process 1" in said
-    quiet = parse("--realtime", "--quiet", "--robots-per-process", AUTO)
-    assert resolve_robots_per_process(quiet, robots) == chosen
+    assert resolve_robots_per_process(parse("--realtime", "--quiet"), robots) == chosen
     assert capsys.readouterr().err == ""
-    assert resolve_robots_per_process(parse("--robots-per-process", AUTO), robots) == 1
-    assert resolve_robots_per_process(parse("--realtime"), robots) == 1  # the default
+    assert resolve_robots_per_process(parse(), robots) == 1  # lockstep
 
 
 @pytest.mark.parametrize("text", ["0", "-2", "many", "1.5"])
@@ -88,8 +84,7 @@ def test_the_services_arguments_take_auto_as_the_launcher_does() -> None:
     processes = service_arguments(parse(), Path("fleet.toml"), None, few)
     assert {f"local_planner.{name}" for name in few} <= set(processes)
     dense = [f"r{i:03d}" for i in range(DENSE_ROBOTS_PER_CORE * usable_cores() + 1)]
-    auto = parse("--realtime", "--quiet", "--robots-per-process", AUTO)
-    hosted = service_arguments(auto, Path("fleet.toml"), None, dense)
+    hosted = service_arguments(parse("--realtime", "--quiet"), Path("fleet.toml"), None, dense)
     groups = [name for name in hosted if name.startswith("local_planners.")]
     assert len(groups) == usable_cores()
     assert not any(name.startswith("local_planner.") for name in hosted)
