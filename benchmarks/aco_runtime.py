@@ -138,7 +138,7 @@ def reference_pair(case: Case, params: ACOParams, seed: int) -> tuple[float, flo
         lambda: run_colony(
             allowed, eta_beta, tau.copy(), cols, start_i, goal_i, p.iterations, p.ants,
             p.alpha, p.evaporation, p.q, p.best_worst, p.min_max, p.tau_min, p.tau_max,
-            p.stagnation_iterations, p.shortcut, seed_state(seed),
+            p.stagnation_iterations, p.shortcut, seed_state(seed), np.zeros(4, dtype=np.int64),
         )
     )  # fmt: skip
     slow_s, slow = timed(

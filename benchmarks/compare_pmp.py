@@ -33,9 +33,13 @@ import numpy as np
 
 from common.data import paper_map_path
 from common.geometry import MOVE_DCOL, MOVE_DROW, step_allowed
+from common.grid import Cell, OccupancyGrid
 from common.map_formats import load_map
 from common.paths import path_length
-from services.global_planner.planner import plan, warm_up
+from services.global_planner.aco import plan_aco
+from services.global_planner.aco_kernel import WORK_FIELDS
+from services.global_planner.astar import astar
+from services.global_planner.planner import params_for, plan, warm_up
 
 WORKER = Path(__file__).resolve().parent / "pmp_worker.py"
 DEFAULT_PMP_PYTHON = "/tmp/pmp-venv/bin/python"
@@ -78,6 +82,29 @@ def row(label: str, seconds: list[float], lengths: list[float], found: int, reps
         "length": statistics.median(lengths) if lengths else float("nan"),
         "found": f"{found}/{reps}",
     }
+
+
+def profile_lines(grid: OccupancyGrid, start: Cell, goal: Cell) -> list[str]:
+    """Where one seed-0 plan of each antnav colony spends its time: the A* seed path,
+    the colony (its tables and Algorithm 1), and what the colony did (the kernel's
+    ``work`` counters, :data:`~services.global_planner.aco_kernel.WORK_FIELDS`)."""
+    began = time.perf_counter()
+    seed_path = astar(grid, start, goal, allow_corner_cutting=False)
+    astar_ms = (time.perf_counter() - began) * 1e3
+    header = " | ".join(WORK_FIELDS)
+    lines = [
+        f"| planner | A* seed ms | colony ms | {header} | ns per step or backtrack |",
+        "|---|---:|---:|" + "---:|" * (len(WORK_FIELDS) + 1),
+    ]
+    for algorithm, label in ANTNAV_ALGORITHMS.items():
+        result = plan_aco(grid, start, goal, params_for(algorithm), 0, seed_path)
+        moves = result.work["steps"] + result.work["backtracks"]
+        counts = " | ".join(f"{result.work[name]:,}" for name in WORK_FIELDS)
+        lines.append(
+            f"| {label} | {astar_ms:.2f} | {result.runtime_s * 1e3:.1f} | {counts} "
+            f"| {result.runtime_s * 1e9 / max(moves, 1):.0f} |"
+        )
+    return lines
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -155,6 +182,10 @@ def main(argv: list[str] | None = None) -> int:
             f"| {r['label']} | {r['median_ms']:.1f} | {r['min_ms']:.1f} | {r['length']:.2f} "
             f"| {r['found']} | {pmp_ms / r['median_ms']:.0f}× |"
         )
+    print()
+    print("Profile (seed 0):")
+    print()
+    print("\n".join(profile_lines(grid, start, goal)))
     return 0
 
 

@@ -8,13 +8,18 @@ returns an :class:`ACOResult` with the metrics of the paper's Tables 1–2.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from common.geometry import MOVE_DCOL, MOVE_DROW
 from common.grid import Cell, OccupancyGrid
-from services.global_planner.aco_kernel import allowed_moves, heuristic_table, run_colony
+from services.global_planner.aco_kernel import (
+    WORK_FIELDS,
+    allowed_moves,
+    heuristic_table,
+    run_colony,
+)
 from services.global_planner.aco_params import ACOParams
 from services.global_planner.rng import seed_state
 
@@ -39,6 +44,8 @@ class ACOResult:
     convergence_iteration: int | None
     """1-based first iteration whose best-so-far equals the final length."""
     runtime_s: float
+    work: dict[str, int] = field(default_factory=dict)
+    """What the colony did (:data:`~.aco_kernel.WORK_FIELDS`: ant walks, steps, ...)."""
 
 
 def convergence_iteration(history: list[float]) -> int | None:
@@ -114,6 +121,7 @@ def plan_aco(
         allowed, cols, goal_i, params.beta, params.sigma, params.goal_heuristic
     )
     tau = initial_pheromone(grid, params, seed_path)
+    work = np.zeros(len(WORK_FIELDS), dtype=np.int64)
     flat_path, history, iteration_best, arrived = run_colony(
         allowed,
         eta_beta,
@@ -133,6 +141,7 @@ def plan_aco(
         params.stagnation_iterations,
         params.shortcut,
         seed_state(seed),
+        work,
     )
     runtime_s = time.perf_counter() - began
     path = [(int(i) // cols, int(i) % cols) for i in flat_path]
@@ -145,6 +154,7 @@ def plan_aco(
         arrived_per_iteration=[int(a) for a in arrived],
         convergence_iteration=convergence_iteration(history_l),
         runtime_s=runtime_s,
+        work=dict(zip(WORK_FIELDS, (int(count) for count in work), strict=True)),
     )
 
 

@@ -43,6 +43,24 @@ def allowed_moves(blocked: np.ndarray, allow_corner_cutting: bool) -> np.ndarray
 
 
 @njit(cache=True, nogil=True)
+def neighbour_table(allowed: np.ndarray, cols: int) -> np.ndarray:
+    """``neighbour[cell, move]``: the cell a move leads to, −1 where it is not allowed."""
+    n = allowed.shape[0]
+    neighbour = np.full((n, 8), -1, dtype=np.int64)
+    for i in range(n):
+        for m in range(8):
+            if allowed[i, m]:
+                neighbour[i, m] = i + MOVE_DROW[m] * cols + MOVE_DCOL[m]
+    return neighbour
+
+
+WORK_FIELDS = ("ant walks", "steps", "backtracks", "cells weighed")
+"""What ``run_colony`` counts in its ``work`` array, in this order (the benchmark's
+profile): every ant started, every move forward, every step back out of a dead end,
+every (cell, iteration) whose eight τ^α·η^β were computed."""
+
+
+@njit(cache=True, nogil=True)
 def heuristic_table(
     allowed: np.ndarray, cols: int, goal: int, beta: float, sigma: float, goal_aware: bool
 ) -> np.ndarray:
@@ -71,10 +89,9 @@ def heuristic_table(
 
 @njit(cache=True)
 def ant_walk(
-    allowed: np.ndarray,
+    neighbour: np.ndarray,
     eta_beta: np.ndarray,
     tau: np.ndarray,
-    cols: int,
     start: int,
     goal: int,
     alpha: float,
@@ -85,6 +102,8 @@ def ant_walk(
     edge_weight: np.ndarray,
     weighed_in: np.ndarray,
     iteration: int,
+    weights: np.ndarray,
+    work: np.ndarray,
 ) -> int:
     """One ant from ``start`` to ``goal`` by Eq 3.1 over unvisited neighbours G_i^k.
 
@@ -95,9 +114,11 @@ def ant_walk(
     ``edge_weight`` for the iteration's other ants: τ changes only between
     iterations, so every ant draws from exactly the weights it computed itself before
     (the same floats, the same paths for a seed), and the iteration's ants, which
-    crowd the same corridors, pay for ``math.pow`` once a cell instead of once a step.
+    crowd the same corridors, pay for ``math.pow`` once a cell instead of once a step
+    (with α = 1, the paper's, not at all: τ^1 is τ to the bit).  ``weights`` is scratch
+    for the eight choices; ``work`` counts steps, backtracks and cells weighed
+    (:data:`WORK_FIELDS`).
     """
-    weights = np.empty(8)
     path[0] = start
     nodes = 1
     visited[start] = stamp
@@ -105,23 +126,27 @@ def ant_walk(
     while current != goal:
         if weighed_in[current] != iteration:
             for m in range(8):
-                edge_weight[current, m] = (
-                    math.pow(tau[current, m], alpha) * eta_beta[current, m]
-                    if allowed[current, m]
-                    else 0.0
-                )
+                if neighbour[current, m] < 0:
+                    edge_weight[current, m] = 0.0
+                elif alpha == 1.0:
+                    edge_weight[current, m] = tau[current, m] * eta_beta[current, m]
+                else:
+                    edge_weight[current, m] = (
+                        math.pow(tau[current, m], alpha) * eta_beta[current, m]
+                    )
             weighed_in[current] = iteration
+            work[3] += 1
         total = 0.0
         for m in range(8):
             w = 0.0
-            if allowed[current, m]:
-                nxt = current + MOVE_DROW[m] * cols + MOVE_DCOL[m]
-                if visited[nxt] != stamp:
-                    w = edge_weight[current, m]
+            nxt = neighbour[current, m]
+            if nxt >= 0 and visited[nxt] != stamp:
+                w = edge_weight[current, m]
             weights[m] = w
             total += w
         if total <= 0.0:
             nodes -= 1  # dead end: back up one cell, it stays tabu
+            work[2] += 1
             if nodes == 0:
                 return 0
             current = path[nodes - 1]
@@ -135,10 +160,11 @@ def ant_walk(
                 acc += weights[m]
                 if acc > threshold:
                     break
-        current = current + MOVE_DROW[chosen] * cols + MOVE_DCOL[chosen]
+        current = neighbour[current, chosen]
         visited[current] = stamp
         path[nodes] = current
         nodes += 1
+        work[1] += 1
     return nodes
 
 
@@ -261,8 +287,10 @@ def run_colony(
     stagnation_iterations: int,
     shortcut_paths: bool,
     state: np.ndarray,
+    work: np.ndarray,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Algorithm 1: T iterations × N ants; ``tau`` is updated in place.
+    """Algorithm 1: T iterations × N ants; ``tau`` is updated in place, and so is
+    ``work`` (four int64 counters, :data:`WORK_FIELDS`).
 
     Returns the best-so-far cell path, the best-so-far length per iteration,
     the iteration-best length per iteration (inf when no ant arrived) and how
@@ -270,6 +298,8 @@ def run_colony(
     ``stagnation_iterations`` > 0 and the best has not improved for that long.
     """
     n = allowed.shape[0]
+    neighbour = neighbour_table(allowed, cols)
+    weights = np.empty(8)
     visited = np.zeros(n, dtype=np.int64)
     position = np.zeros(n, dtype=np.int64)
     on_path = np.zeros(n, dtype=np.int64)
@@ -292,9 +322,10 @@ def run_colony(
         for k in range(ants):
             stamp += 1
             nodes[k] = ant_walk(
-                allowed, eta_beta, tau, cols, start, goal, alpha, visited, stamp, paths[k],
-                state, edge_weight, weighed_in, t,
+                neighbour, eta_beta, tau, start, goal, alpha, visited, stamp, paths[k],
+                state, edge_weight, weighed_in, t, weights, work,
             )  # fmt: skip
+            work[0] += 1
             if nodes[k] == 0:
                 continue
             if shortcut_paths:

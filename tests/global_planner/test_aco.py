@@ -17,7 +17,12 @@ from services.global_planner.aco import (
     plan_aco,
     warm_up,
 )
-from services.global_planner.aco_kernel import allowed_moves, heuristic_table, run_colony
+from services.global_planner.aco_kernel import (
+    WORK_FIELDS,
+    allowed_moves,
+    heuristic_table,
+    run_colony,
+)
 from services.global_planner.aco_params import ACOParams
 from services.global_planner.aco_reference import run_colony_reference
 from services.global_planner.astar import astar
@@ -53,8 +58,13 @@ def test_generator_matches_its_reference_draw_for_draw() -> None:
 
 @pytest.mark.parametrize(
     "params",
-    [ACOParams.traditional(), ACOParams.improved(), ACOParams.improved_paper()],
-    ids=["traditional", "improved", "improved-paper"],
+    [
+        ACOParams.traditional(),
+        ACOParams.improved(),
+        ACOParams.improved_paper(),
+        ACOParams.improved(alpha=1.7),  # τ^α by math.pow (α = 1 skips it)
+    ],
+    ids=["traditional", "improved", "improved-paper", "improved-alpha-1.7"],
 )
 def test_numba_colony_equals_plain_python_colony_for_the_same_seed(params: ACOParams) -> None:
     grid = random_grid(1, size=10, density=0.2)
@@ -70,7 +80,7 @@ def test_numba_colony_equals_plain_python_colony_for_the_same_seed(params: ACOPa
     fast_path, fast_hist, _, _ = run_colony(
         allowed, eta, tau_fast, cols, 0, 99, args["iterations"], args["ants"], params.alpha,
         params.evaporation, params.q, params.best_worst, params.min_max, params.tau_min,
-        params.tau_max, 0, params.shortcut, seed_state(7),
+        params.tau_max, 0, params.shortcut, seed_state(7), np.zeros(4, dtype=np.int64),
     )  # fmt: skip
     plain_path, plain_hist = run_colony_reference(
         allowed, eta, tau_plain, cols, 0, 99, args["iterations"], args["ants"], params.alpha,
@@ -154,6 +164,7 @@ def test_min_max_bounds_hold_after_every_update() -> None:
     run_colony(
         allowed, eta, tau, 20, 0, 399, 20, 50, params.alpha, params.evaporation, params.q,
         True, True, params.tau_min, params.tau_max, 0, True, seed_state(1),
+        np.zeros(4, dtype=np.int64),
     )  # fmt: skip
     assert tau.min() >= params.tau_min and tau.max() <= params.tau_max
 
@@ -196,3 +207,20 @@ def test_bad_parameter_is_named() -> None:
         ACOParams(evaporation=0.0).validate()
     with pytest.raises(ValueError, match="tau_max"):
         ACOParams(tau_min=2.0, tau_max=1.0).validate()
+
+
+def test_the_colony_counts_its_work() -> None:
+    """The profile's counters (benchmarks/compare_pmp.py): every ant walks once, each node
+    of a returned path beyond the start was a step, no cell is weighed twice an iteration."""
+    grid = random_grid(3, size=12, density=0.2)
+    start, goal = (0, 0), (11, 11)
+    seed_path = astar(grid, start, goal)
+    assert seed_path is not None
+    params = ACOParams.improved(iterations=7, ants=9)
+    result = plan_aco(grid, start, goal, params, 5, seed_path)
+    work = result.work
+    assert list(work) == list(WORK_FIELDS)
+    assert work["ant walks"] == 7 * 9
+    assert work["steps"] >= work["ant walks"] * 11  # any path to (11, 11) has 11 steps or more
+    assert 0 < work["cells weighed"] <= 7 * int((~grid.blocked).sum())
+    assert work["backtracks"] >= 0
