@@ -44,9 +44,10 @@ def allowed_moves(blocked: np.ndarray, allow_corner_cutting: bool) -> np.ndarray
 
 @njit(cache=True, nogil=True)
 def neighbour_table(allowed: np.ndarray, cols: int) -> np.ndarray:
-    """``neighbour[cell, move]``: the cell a move leads to, −1 where it is not allowed."""
+    """``neighbour[cell, move]``: the cell a move leads to; where it is not allowed, the
+    cell count (one past the last cell: a cell no ant ever enters, see :func:`ant_walk`)."""
     n = allowed.shape[0]
-    neighbour = np.full((n, 8), -1, dtype=np.int64)
+    neighbour = np.full((n, 8), n, dtype=np.int64)
     for i in range(n):
         for m in range(8):
             if allowed[i, m]:
@@ -115,10 +116,19 @@ def ant_walk(
     iterations, so every ant draws from exactly the weights it computed itself before
     (the same floats, the same paths for a seed), and the iteration's ants, which
     crowd the same corridors, pay for ``math.pow`` once a cell instead of once a step
-    (with α = 1, the paper's, not at all: τ^1 is τ to the bit).  ``weights`` is scratch
-    for the eight choices; ``work`` counts steps, backtracks and cells weighed
-    (:data:`WORK_FIELDS`).
+    (with α = 1, the paper's, not at all: τ^1 is τ to the bit).
+
+    The step itself has no data-dependent branch: a move that is not allowed leads to
+    the cell one past the last, whose ``visited`` entry never holds a stamp, and weighs 0;
+    a tabu neighbour's weight is multiplied by 0; the roulette counts the running sums
+    at or below the draw.  The same sums in the same order, so the same choice as
+    walking the eight moves with ``if``s (the plain-Python twin), without the
+    mispredicted branches that cost about a third of a step.  ``weights`` is scratch
+    (2 × 8: the eight weights, their running sums); ``work`` counts steps, backtracks
+    and cells weighed (:data:`WORK_FIELDS`).
     """
+    outside = visited.shape[0] - 1
+    backtracks = 0
     path[0] = start
     nodes = 1
     visited[start] = stamp
@@ -126,7 +136,7 @@ def ant_walk(
     while current != goal:
         if weighed_in[current] != iteration:
             for m in range(8):
-                if neighbour[current, m] < 0:
+                if neighbour[current, m] == outside:
                     edge_weight[current, m] = 0.0
                 elif alpha == 1.0:
                     edge_weight[current, m] = tau[current, m] * eta_beta[current, m]
@@ -138,33 +148,32 @@ def ant_walk(
             work[3] += 1
         total = 0.0
         for m in range(8):
-            w = 0.0
-            nxt = neighbour[current, m]
-            if nxt >= 0 and visited[nxt] != stamp:
-                w = edge_weight[current, m]
-            weights[m] = w
+            w = edge_weight[current, m] * (visited[neighbour[current, m]] != stamp)
+            weights[0, m] = w
             total += w
+            weights[1, m] = total
         if total <= 0.0:
             nodes -= 1  # dead end: back up one cell, it stays tabu
             work[2] += 1
             if nodes == 0:
+                work[1] += backtracks  # every step forward was undone, from the start on
                 return 0
+            backtracks += 1
             current = path[nodes - 1]
             continue
         threshold = next_uniform(state) * total
-        chosen = -1
-        acc = 0.0
-        for m in range(8):
-            if weights[m] > 0.0:
-                chosen = m
-                acc += weights[m]
-                if acc > threshold:
-                    break
+        chosen = 0
+        for m in range(7):  # the first move whose running sum passes the draw
+            chosen += weights[1, m] <= threshold
+        if not weights[1, chosen] > threshold:  # the draw rounded up to the total
+            chosen = 7
+            while weights[0, chosen] <= 0.0:  # the last move with a weight, as the twin
+                chosen -= 1
         current = neighbour[current, chosen]
         visited[current] = stamp
         path[nodes] = current
         nodes += 1
-        work[1] += 1
+    work[1] += nodes - 1 + backtracks  # each step forward added a node, each back one less
     return nodes
 
 
@@ -205,7 +214,18 @@ def shortcut(
 
 @njit(cache=True)
 def move_between(a: int, b: int, cols: int) -> int:
-    """The move index taking cell ``a`` to its neighbour ``b``."""
+    """The move index taking cell ``a`` to its neighbour ``b``.
+
+    By the index difference alone, which names one move when rows are 3 cells or more
+    (the eight differences ±1, ±cols, ±cols±1 are then distinct): no integer division,
+    which the colony would otherwise pay four times for every step of every path it
+    measures and deposits on."""
+    if cols >= 3:
+        d = b - a
+        for m in range(8):
+            if MOVE_DROW[m] * cols + MOVE_DCOL[m] == d:
+                return m
+        return -1
     dr = b // cols - a // cols
     dc = b % cols - a % cols
     for m in range(8):
@@ -299,8 +319,8 @@ def run_colony(
     """
     n = allowed.shape[0]
     neighbour = neighbour_table(allowed, cols)
-    weights = np.empty(8)
-    visited = np.zeros(n, dtype=np.int64)
+    weights = np.empty((2, 8))
+    visited = np.zeros(n + 1, dtype=np.int64)  # and the cell one past the last
     position = np.zeros(n, dtype=np.int64)
     on_path = np.zeros(n, dtype=np.int64)
     paths = np.empty((ants, n), dtype=np.int32)

@@ -35,7 +35,8 @@ def next_uniform(state: np.ndarray) -> float:
     x ^= x >> np.uint64(27)
     state[0] = x
     r = x * np.uint64(_MULT)
-    return float(r >> np.uint64(11)) * (1.0 / 9007199254740992.0)
+    # Through int64 (exact below 2^53): one signed conversion, not the unsigned sequence.
+    return float(np.int64(r >> np.uint64(11))) * (1.0 / 9007199254740992.0)
 
 
 def next_uniform_reference(state: list[int]) -> float:

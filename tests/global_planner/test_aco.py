@@ -224,3 +224,30 @@ def test_the_colony_counts_its_work() -> None:
     assert work["steps"] >= work["ant walks"] * 11  # any path to (11, 11) has 11 steps or more
     assert 0 < work["cells weighed"] <= 7 * int((~grid.blocked).sum())
     assert work["backtracks"] >= 0
+
+
+@pytest.mark.parametrize("cols", [1, 2, 3])
+def test_narrow_maps_give_the_plain_python_colony_paths(cols: int) -> None:
+    """Rows of fewer than 3 cells: a move is told from the rows and columns, not from the
+    index difference (aco_kernel.move_between)."""
+    grid = OccupancyGrid(np.zeros((7, cols), dtype=bool))
+    goal = 7 * cols - 1
+    seed_path = astar(grid, (0, 0), (6, cols - 1))
+    assert seed_path is not None
+    params = ACOParams.improved()
+    allowed = allowed_moves(grid.blocked, False)
+    eta = heuristic_table(allowed, cols, goal, params.beta, params.sigma, True)
+    tau_fast = initial_pheromone(grid, params, seed_path)
+    tau_plain = tau_fast.copy()
+    common = (params.alpha, params.evaporation, params.q, params.best_worst, params.min_max,
+              params.tau_min, params.tau_max)  # fmt: skip
+    fast_path, fast_hist, _, _ = run_colony(
+        allowed, eta, tau_fast, cols, 0, goal, 4, 5, *common, 0, params.shortcut,
+        seed_state(3), np.zeros(4, dtype=np.int64),
+    )  # fmt: skip
+    plain_path, plain_hist = run_colony_reference(
+        allowed, eta, tau_plain, cols, 0, goal, 4, 5, *common, params.shortcut,
+        [int(seed_state(3)[0])],
+    )  # fmt: skip
+    assert fast_path.tolist() == plain_path and fast_hist.tolist() == plain_hist
+    np.testing.assert_array_equal(tau_fast, tau_plain)
