@@ -133,4 +133,16 @@ def sensed_ahead(msg: SensedObstaclesMsg, lead_s: float) -> SensedObstaclesMsg:
     return msgspec.structs.replace(msg, moving=moving)
 
 
-__all__ = ["LatencyCompensation", "sensed_ahead"]
+def reading_carried(
+    msg: SensedObstaclesMsg | None, tick: int, newer: Odometry, period_s: float
+) -> SensedObstaclesMsg | None:
+    """The reading ``msg`` of ``tick`` as a reading of ``newer``'s tick (its moving
+    obstacles carried there at their velocity): for a tick stepped in place of a stale
+    one whose own reading has not come."""
+    if msg is None:
+        return None
+    ahead_s = (newer.tick - tick) * period_s
+    return sensed_ahead(msgspec.structs.replace(msg, tick=newer.tick, stamp=newer.stamp), ahead_s)
+
+
+__all__ = ["LatencyCompensation", "reading_carried", "sensed_ahead"]

@@ -77,7 +77,7 @@ from services.local_planner.core import (
     TickOutputs,
 )
 from services.local_planner.inbox import Event, Inbox
-from services.local_planner.latency import LatencyCompensation, sensed_ahead
+from services.local_planner.latency import LatencyCompensation, reading_carried, sensed_ahead
 from services.local_planner.peer_links import PeerLinks
 from services.local_planner.plan_asking import (
     FIRST_BACKOFF_S,
@@ -345,9 +345,22 @@ class LocalPlannerService(PlanAsking):
         with self._turns.turn((odom.tick, self._place)) if self._turns else nullcontext():
             if realtime and self.inbox.newer_odometry_queued(self.core.accepts_odometry):
                 # Gone stale while it waited (a hosted robot's turn on a busy machine): the
-                # newer tick is answered instead, from the robot's state now.
+                # newest tick is stepped instead, in this turn, from the robot's state now.
                 self.stats["odometry_skipped"] += 1
-                return
+                newer = self.inbox.take_newest_odometry(
+                    lambda m: (
+                        self.core.accepts_odometry(m)
+                        and odom.tick < m.tick <= odom.tick + TICKS_AHEAD
+                    )
+                )
+                if newer is None:
+                    return  # something else queued before it: the main loop, in order
+                # The simulator publishes a tick's reading before its odometry.
+                reading = self.inbox.take_sensed(newer.tick, 0.0)
+                if reading is None:
+                    period_s = self.settings.control_period_s
+                    reading = reading_carried(sensed, odom.tick, newer, period_s)
+                odom, sensed = newer, reading
             # Carried forward after the wait: the clock tells whether the command is late.
             odom, lead_s = self.latency.carried_forward(odom) if realtime else (odom, 0.0)
             if sensed is not None:

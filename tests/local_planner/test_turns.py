@@ -6,13 +6,15 @@ from __future__ import annotations
 
 import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from typing import Any
 
 import pytest
 
 from antnav.navigate_command import load
 from common.bus import BusCounters, open_local_hub, open_session, unique_namespace
-from common.messages import Odometry, Time
+from common.messages import GoalCancel, Odometry, Time
 from services.local_planner.core import LocalPlannerSettings
 from services.local_planner.service import LocalPlannerService
 from services.local_planner.turns import TickTurns, TurnKey
@@ -116,9 +118,11 @@ def odometry(tick: int) -> Odometry:
                     v=0.0, w=0.0)  # fmt: skip
 
 
-def test_a_tick_gone_stale_while_waiting_for_the_turn_never_steps_the_core() -> None:
-    settings = LocalPlannerSettings.from_scenario(load("paper-20x20-dynamic"), "improved")
-    turns = TickTurns()
+def step_after_another_robots_turn(
+    service: LocalPlannerService, turns: TickTurns, odom: Odometry, queued: list[tuple[str, Any]]
+) -> None:
+    """``service`` steps ``odom`` while another robot holds the turn; ``queued`` comes into
+    its inbox meanwhile; then the other robot's turn ends."""
     holding, release = threading.Event(), threading.Event()
 
     def other_robot_steps() -> None:
@@ -126,6 +130,24 @@ def test_a_tick_gone_stale_while_waiting_for_the_turn_never_steps_the_core() -> 
             holding.set()
             release.wait(DEADLINE_S)
 
+    other = threading.Thread(target=other_robot_steps, daemon=True)
+    other.start()
+    assert holding.wait(DEADLINE_S)
+    stepping = threading.Thread(target=service.handle_odometry, args=(odom,), daemon=True)
+    stepping.start()
+    wait_until(lambda: turns.waiting == 1, "the robot to wait for its turn")
+    for kind, item in queued:
+        service.inbox.put(kind, item)
+    release.set()
+    for thread in (other, stepping):
+        thread.join(DEADLINE_S)
+        assert not thread.is_alive()
+
+
+@contextmanager
+def hosted_service(turns: TickTurns) -> Iterator[LocalPlannerService]:
+    """A realtime local planner service of a fleet process's (it shares ``turns``)."""
+    settings = LocalPlannerSettings.from_scenario(load("paper-20x20-dynamic"), "improved")
     with (
         open_local_hub(namespace=unique_namespace("stale-turn")) as hub,
         open_session(hub.bus.client_options()) as session,
@@ -134,23 +156,36 @@ def test_a_tick_gone_stale_while_waiting_for_the_turn_never_steps_the_core() -> 
             session, hub.bus.topics, settings, plan_timeout_s=5.0,
             shutdown=threading.Event(), counters=BusCounters(), turns=turns,
         )  # fmt: skip
+        service.clock_mode = "realtime"
         try:
-            service.clock_mode = "realtime"
-            other = threading.Thread(target=other_robot_steps, daemon=True)
-            other.start()
-            assert holding.wait(DEADLINE_S)
-            stepping = threading.Thread(
-                target=service.handle_odometry, args=(odometry(5),), daemon=True
-            )
-            stepping.start()
-            wait_until(lambda: turns.waiting == 1, "the robot to wait for its turn")
-            service.inbox.put("odom", odometry(6))  # the next tick came meanwhile
-            release.set()
-            for thread in (other, stepping):
-                thread.join(DEADLINE_S)
-                assert not thread.is_alive()
-            assert service.stats["odometry_skipped"] == 1
-            assert service.core.latest_odometry is None  # tick 5 never stepped the core
-            assert turns.waiting == 0
+            yield service
         finally:
             service.close()
+
+
+def test_a_tick_gone_stale_while_waiting_for_the_turn_is_replaced_by_the_newest() -> None:
+    """Ticks 6 and 7 came while tick 5 waited: the turn steps tick 7, and nothing else."""
+    turns = TickTurns()
+    with hosted_service(turns) as service:
+        step_after_another_robots_turn(
+            service, turns, odometry(5), [("odom", odometry(6)), ("odom", odometry(7))]
+        )
+        assert service.stats["odometry_skipped"] == 1
+        latest = service.core.latest_odometry
+        assert latest is not None and latest.tick == 7  # the newest, not the stale tick 5
+        assert not service.inbox.newer_odometry_queued()  # 6 went with it
+        assert turns.waiting == 0
+
+
+def test_a_stale_tick_with_a_cancel_queued_before_the_newer_one_is_only_skipped() -> None:
+    """The inbox keeps its order: a cancel queued before the newer odometry is handled
+    first, by the main loop, so the stale tick is dropped and nothing is stepped."""
+    turns = TickTurns()
+    cancel = GoalCancel(stamp=Time.from_seconds(0.5), goal_id="g1")
+    with hosted_service(turns) as service:
+        step_after_another_robots_turn(
+            service, turns, odometry(5), [("cancel", cancel), ("odom", odometry(6))]
+        )
+        assert service.stats["odometry_skipped"] == 1
+        assert service.core.latest_odometry is None  # tick 5 never stepped the core
+        assert service.inbox.newer_odometry_queued()  # tick 6 waits behind the cancel
