@@ -2,9 +2,10 @@
 
 Run: ``python -m benchmarks.aco_runtime`` (``make bench``).
 
-For every map (the shipped 20×20 and 30×30 maps, and two MovingAI maps when
-``tests/data/movingai`` is there) the start and goal are the free cells
-nearest two opposite corners that A* can join.  Then, for the traditional and
+For every map (the shipped 20×20 and 30×30 maps, two MovingAI maps when
+``tests/data/movingai`` is there, and seeded random maps of :data:`GENERATED_SIZES`
+with 20% of the cells blocked, like MovingAI's ``random-64-64-20``) the start and goal
+are the free cells nearest two opposite corners that A* can join.  Then, for the traditional and
 the improved ACO with the paper's parameters (section 5.1: T=100, N=50, α=1,
 β=5, λ=0.3, ρ=2.6, σ=0.6, Q=10):
 
@@ -45,6 +46,18 @@ from services.global_planner.rng import seed_state
 
 SHARED_MAPS = Path(__file__).resolve().parents[1] / "tests" / "data" / "movingai"
 MOVINGAI_MAPS = ("random-64-64-20.map", "maze-128-128-10.map")
+GENERATED_SIZES = (256, 512)
+"""Sides of the generated random maps (issue 13: a 256×256 and a 512×512 row)."""
+GENERATED_DENSITY = 0.2
+GENERATED_SEED = 0
+
+
+def generated_map(size: int) -> OccupancyGrid:
+    """A seeded random map: each cell blocked with probability :data:`GENERATED_DENSITY`."""
+    rng = np.random.default_rng(GENERATED_SEED + size)
+    return OccupancyGrid(rng.random((size, size)) < GENERATED_DENSITY)
+
+
 ALGORITHMS = {"improved-aco": "improved ACO", "aco": "traditional ACO"}
 
 
@@ -101,6 +114,8 @@ def load_cases() -> list[Case]:
             grids.append((path.stem, load_map(path)))
         else:
             print(f"note: {path} not found, skipped", file=sys.stderr)
+    for size in GENERATED_SIZES:
+        grids.append((f"random-{size}-{size}-20 (generated)", generated_map(size)))
     cases = []
     for name, grid in grids:
         start, goal = corner_endpoints(grid)
