@@ -47,24 +47,32 @@ def start_waiters(
     return threads
 
 
-def test_waiting_steps_go_oldest_tick_first_then_in_fleet_order() -> None:
-    turns = TickTurns()
-    order: list[TurnKey] = []
-    holding = threading.Event()
-    release = threading.Event()
+@contextmanager
+def turn_held_by_another(turns: TickTurns, key: TurnKey) -> Iterator[threading.Thread]:
+    """Another thread holds the turn (as ``key``) for the block, then lets it go."""
+    holding, release = threading.Event(), threading.Event()
 
-    def first() -> None:
-        with turns.turn((5, 3)):
+    def hold() -> None:
+        with turns.turn(key):
             holding.set()
             release.wait(DEADLINE_S)
 
-    holder = threading.Thread(target=first, daemon=True)
+    holder = threading.Thread(target=hold, daemon=True)
     holder.start()
     assert holding.wait(DEADLINE_S)
-    arrival = [(7, 1), (6, 2), (7, 0), (6, 0)]
-    threads = start_waiters(turns, arrival, order)
-    assert order == []  # nobody steps while one holds the turn
-    release.set()
+    try:
+        yield holder
+    finally:
+        release.set()
+
+
+def test_waiting_steps_go_oldest_tick_first_then_in_fleet_order() -> None:
+    turns = TickTurns()
+    order: list[TurnKey] = []
+    with turn_held_by_another(turns, (5, 3)) as holder:
+        arrival = [(7, 1), (6, 2), (7, 0), (6, 0)]
+        threads = start_waiters(turns, arrival, order)
+        assert order == []  # nobody steps while one holds the turn
     for thread in [holder, *threads]:
         thread.join(DEADLINE_S)
     assert order == [(6, 0), (6, 2), (7, 0), (7, 1)]
@@ -123,22 +131,12 @@ def step_after_another_robots_turn(
 ) -> None:
     """``service`` steps ``odom`` while another robot holds the turn; ``queued`` comes into
     its inbox meanwhile; then the other robot's turn ends."""
-    holding, release = threading.Event(), threading.Event()
-
-    def other_robot_steps() -> None:
-        with turns.turn((0, 1)):
-            holding.set()
-            release.wait(DEADLINE_S)
-
-    other = threading.Thread(target=other_robot_steps, daemon=True)
-    other.start()
-    assert holding.wait(DEADLINE_S)
-    stepping = threading.Thread(target=service.handle_odometry, args=(odom,), daemon=True)
-    stepping.start()
-    wait_until(lambda: turns.waiting == 1, "the robot to wait for its turn")
-    for kind, item in queued:
-        service.inbox.put(kind, item)
-    release.set()
+    with turn_held_by_another(turns, (0, 1)) as other:
+        stepping = threading.Thread(target=service.handle_odometry, args=(odom,), daemon=True)
+        stepping.start()
+        wait_until(lambda: turns.waiting == 1, "the robot to wait for its turn")
+        for kind, item in queued:
+            service.inbox.put(kind, item)
     for thread in (other, stepping):
         thread.join(DEADLINE_S)
         assert not thread.is_alive()
