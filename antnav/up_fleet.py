@@ -73,10 +73,10 @@ def auto_robots_per_process(robots: int, *, realtime: bool, cores: int) -> int:
     processes of 16 robots that step in turn, :mod:`services.local_planner.turns`: 145 and
     140 ms).  A lockstep clock waits for every answer, so there the crowd costs time, never
     a period: one per robot.  Beside other load (one CPU hog) the hosted robots' ticks
-    wait longer for their turn; a tick that went stale meanwhile is skipped for the newer
-    one (:meth:`services.local_planner.service.LocalPlannerService.handle_odometry`), which
-    kept the two such runs of session 16 free of contacts (session 15, without it: a robot
-    grazed a shelf in both, its commands 2-3 periods late).
+    wait longer for their turn; a tick that went stale meanwhile is replaced by the newest
+    (:meth:`services.local_planner.service.LocalPlannerService.handle_odometry`): no contact
+    in the three such runs of session 16 (session 15, without it: a robot grazed a shelf in
+    both runs, its commands 2-3 periods late).
     """
     if not realtime or robots <= DENSE_ROBOTS_PER_CORE * cores:
         return 1

@@ -154,11 +154,9 @@ def ant_walk(
             weights[1, m] = total
         if total <= 0.0:
             nodes -= 1  # dead end: back up one cell, it stays tabu
-            work[2] += 1
-            if nodes == 0:
-                work[1] += backtracks  # every step forward was undone, from the start on
-                return 0
             backtracks += 1
+            if nodes == 0:
+                break  # backed out of the start: no route
             current = path[nodes - 1]
             continue
         threshold = next_uniform(state) * total
@@ -174,6 +172,7 @@ def ant_walk(
         path[nodes] = current
         nodes += 1
     work[1] += nodes - 1 + backtracks  # each step forward added a node, each back one less
+    work[2] += backtracks
     return nodes
 
 

@@ -85,11 +85,11 @@ class Inbox:
         with self._changed:
             return any(event.kind == "odom" and accept(event.item) for event in self._events)
 
-    def take_newest_odometry(self, accept: Callable[[Any], bool]) -> Any | None:
+    def take_newest_odometry(self, accept: Callable[[Any], bool]) -> tuple[Any | None, int]:
         """The newest of the odometries ``accept`` takes that head the queue, taken with
-        the ones before it; None when the queue does not start with one.  Only a run at
-        the head: whatever else is queued (a goal, a cancel, a map) keeps its place before
-        any odometry behind it."""
+        the ones before it, and how many were taken; ``(None, 0)`` when the queue does not
+        start with one.  Only a run at the head: whatever else is queued (a goal, a cancel,
+        a map) keeps its place before any odometry behind it."""
         with self._changed:
             newest, count = None, 0
             for event in self._events:
@@ -98,7 +98,7 @@ class Inbox:
                 newest, count = event.item, count + 1
             for _ in range(count):
                 self._events.popleft()
-            return newest
+            return newest, count
 
     def goal_queued(self) -> bool:
         """Whether a goal or a cancel waits (it may end the mission being planned)."""

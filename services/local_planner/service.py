@@ -346,13 +346,13 @@ class LocalPlannerService(PlanAsking):
             if realtime and self.inbox.newer_odometry_queued(self.core.accepts_odometry):
                 # Gone stale while it waited (a hosted robot's turn on a busy machine): the
                 # newest tick is stepped instead, in this turn, from the robot's state now.
-                self.stats["odometry_skipped"] += 1
-                newer = self.inbox.take_newest_odometry(
+                newer, taken = self.inbox.take_newest_odometry(
                     lambda m: (
                         self.core.accepts_odometry(m)
                         and odom.tick < m.tick <= odom.tick + TICKS_AHEAD
                     )
                 )
+                self.stats["odometry_skipped"] += max(taken, 1)  # the stale one, those between
                 if newer is None:
                     return  # something else queued before it: the main loop, in order
                 # The simulator publishes a tick's reading before its odometry.

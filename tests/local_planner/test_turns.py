@@ -168,7 +168,7 @@ def test_a_tick_gone_stale_while_waiting_for_the_turn_is_replaced_by_the_newest(
         step_after_another_robots_turn(
             service, turns, odometry(5), [("odom", odometry(6)), ("odom", odometry(7))]
         )
-        assert service.stats["odometry_skipped"] == 1
+        assert service.stats["odometry_skipped"] == 2  # 5 and 6 were not stepped
         latest = service.core.latest_odometry
         assert latest is not None and latest.tick == 7  # the newest, not the stale tick 5
         assert not service.inbox.newer_odometry_queued()  # 6 went with it
