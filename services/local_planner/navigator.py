@@ -70,7 +70,7 @@ from services.local_planner.behaviours.speed_caps import (
     sensing_speed_limit_mps,
 )
 from services.local_planner.behaviours.subgoal_room import SubgoalRoom
-from services.local_planner.behaviours.yielding import Yielding, all_at_rest
+from services.local_planner.behaviours.yielding import Yielding, all_at_rest, traffic_near
 from services.local_planner.config import DWAConfig, PlannerConfig, as_planner_config
 from services.local_planner.dwa import DWAPlanner, DWAResult
 from services.local_planner.free_space import escape_heading_rad, segment_has_room
@@ -96,11 +96,10 @@ class Navigator:
     """Follows a global plan with a DWA; see the module docstring for the policy.
 
     ``given_config`` is a :class:`PlannerConfig` (a :class:`DWAConfig` is turned into
-    one, every addition on; None is :meth:`PlannerConfig.improved`).  ``config`` is
-    the configuration in force: the passage-margin
-    behaviour may have narrowed ``collision.safety_margin_m`` for this map (and
-    with ``passage_margin.from_route`` a plan may restore it, see
-    :meth:`set_global_path`).
+    one, every addition on; None is :meth:`PlannerConfig.improved`).  ``config`` is the
+    configuration in force: the passage-margin behaviour may have narrowed
+    ``collision.safety_margin_m`` for this map (and with ``passage_margin.from_route``
+    a plan may restore it, see :meth:`set_global_path`).
     """
 
     static_grid: OccupancyGrid
@@ -317,13 +316,14 @@ class Navigator:
             return self._request_replan(pose, "path blocked by a newly sensed cell")
         self._peers = peers
         self.yielding.remember(pose)
+        near_m, slow_mps = self.config.navigator.cooperation.near_m, resting.max_speed_mps
+        if traffic_near(pose, sensed.moving, peers, slow_mps, near_m):
+            self.progress.traffic(time_s)  # a stall now passes (behaviours.progress)
         if self.progress.no_progress(pose, time_s):
             return self._stalled(pose, time_s)
         moving = sensed.moving if peers is None else peers.moving
         predicted = None if peers is None or not peers.rows.shape[0] else peers.rows
         if self.recovery.active:
-            slow_mps = self.config.navigator.resting_obstacles.max_speed_mps
-            near_m = self.config.navigator.cooperation.near_m
             # Anything moving that is not an announced robot: the DWA decides.  Announced
             # robots (they predict this one) let the turn in place go on, not the back-off.
             if not all_at_rest(pose, moving, None, slow_mps, near_m) or (

@@ -8,9 +8,11 @@ import numpy as np
 import pytest
 
 from common.grid import OccupancyGrid
-from common.obstacles import SensedObstacles
+from common.obstacles import MovingObstacleEstimate, SensedObstacles
 from common.robot import Pose, RobotLimits
+from services.local_planner.behaviours.cooperation import PeerPrediction
 from services.local_planner.config import DWAConfig, NavigatorConfig
+from services.local_planner.kernels import MOVING_COLUMNS
 from services.local_planner.navigator import Navigator
 
 DEFAULTS = NavigatorConfig()
@@ -121,6 +123,40 @@ def test_no_progress_again_and_again_at_one_place_gives_up_as_stuck_and_says_whe
     assert command.status == "stuck"
     assert command.replan_reason is not None
     assert "(2.50, 2.50)" in command.replan_reason
+
+
+def test_stalls_while_another_robot_moves_near_do_not_count_toward_stuck() -> None:
+    """A fleet's congestion passes: waiting while robots drive by near the robot (found
+    in random 16-robot fleets: a robot given up as stuck 2 m from its goal in open space,
+    after stalls among robots passing, its own path through a parked robot's cell)."""
+    nav = navigator()
+    still = Pose(2.5, 2.5, 0.0, 0.0, 0.0)
+    passer = MovingObstacleEstimate(id=7, x=3.5, y=3.0, vx=0.6, vy=0.0, shape="disc", size_m=0.2)
+    passing = SensedObstacles(time_s=0.0, cells=[], moving=[passer])
+    fleet = PeerPrediction([], np.empty((0, MOVING_COLUMNS)), ("other",))
+    t = 0.0
+    nav.step(still, t, NOTHING, fleet)
+    for stall in range(1, 2 * MAX_STALLS + 1):
+        nav.step(still, t + 1.0, passing, fleet)  # a robot drives by within the window
+        t += PROGRESS_WINDOW_S
+        command = nav.step(still, t, NOTHING, fleet)
+        assert command.status == "replanning", stall
+        nav.set_global_path(nav.global_path, t, still)
+    for stall in range(1, MAX_STALLS + 1):  # nothing moves near any more: they count
+        t += PROGRESS_WINDOW_S
+        command = nav.step(still, t, NOTHING, fleet)
+        if stall < MAX_STALLS:
+            assert command.status == "replanning", stall
+            nav.set_global_path(nav.global_path, t, still)
+    assert command.status == "stuck"
+    single = navigator()  # no fleet: an obstacle moving near is no excuse
+    single.step(still, 0.0, NOTHING)
+    for stall in range(1, MAX_STALLS + 1):
+        single.step(still, (stall - 1) * PROGRESS_WINDOW_S + 1.0, passing)
+        command = single.step(still, stall * PROGRESS_WINDOW_S, NOTHING)
+        if stall < MAX_STALLS:
+            single.set_global_path(single.global_path, stall * PROGRESS_WINDOW_S, still)
+    assert command.status == "stuck"
 
 
 def _drive(pose: Pose, v: float, w: float, dt: float) -> Pose:

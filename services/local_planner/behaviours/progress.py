@@ -15,7 +15,8 @@ class ProgressMonitor:
 
     * no progress: less than ``distance_m`` from the anchor in ``window_s``;
     * a stall is a no-progress event; ``max_stalls`` within ``distance_m`` of
-      the first: stuck;
+      the first: stuck.  A stall while other robots moved near (:meth:`traffic`, a
+      fleet's congestion: it passes) does not count; ``max_replans`` still bounds them;
     * blocked: nothing admissible for ``blocked_patience_s``.
     """
 
@@ -25,6 +26,8 @@ class ProgressMonitor:
     stall_xy: tuple[float, float] | None = None
     stalls: int = 0
     blocked_since_s: float | None = None
+    traffic_s: float = -math.inf
+    """When a robot last moved near this one (:meth:`traffic`)."""
 
     def restart(self, pose: Pose, time_s: float) -> None:
         """Measure progress from here (a new plan was adopted)."""
@@ -39,11 +42,18 @@ class ProgressMonitor:
             return False
         return time_s - self.anchor_time_s >= self.config.window_s
 
+    def traffic(self, time_s: float) -> None:
+        """Another robot moves near the robot now."""
+        self.traffic_s = time_s
+
     def stalled_out(self, pose: Pose) -> bool:
-        """Count a stall here; True when there were ``max_stalls`` at this place."""
+        """Count a stall here (not one in traffic); True when there were ``max_stalls``
+        at this place."""
         xy = (pose.x, pose.y)
         if self.stall_xy is None or math.dist(xy, self.stall_xy) >= self.config.distance_m:
             self.stall_xy, self.stalls = xy, 0
+        if self.traffic_s >= self.anchor_time_s:
+            return False
         self.stalls += 1
         return self.stalls >= self.config.max_stalls
 

@@ -17,7 +17,8 @@ cell: no cell path leads round it) a robot without progress makes a *detour* ins
 (:mod:`.detour`).
 
 :func:`all_at_rest` tells when a recovery (turn and back off, which sees the map and
-resting obstacles only) may go on beside other robots.
+resting obstacles only) may go on beside other robots, and whether a stall happened in
+traffic (:meth:`.progress.ProgressMonitor.traffic`).
 """
 
 from __future__ import annotations
@@ -98,4 +99,16 @@ def all_at_rest(
     return bool(np.all(np.hypot(now[near, 2], now[near, 3]) <= slow_mps))
 
 
-__all__ = ["Yielding", "all_at_rest"]
+def traffic_near(
+    pose: Pose,
+    moving: Sequence[MovingObstacleEstimate],
+    peers: PeerPrediction | None,
+    slow_mps: float,
+    near_m: float,
+) -> bool:
+    """Whether, in a fleet, something near moves faster than ``slow_mps`` (a sensed
+    obstacle, or a peer by its announced route): congestion that passes."""
+    return peers is not None and not all_at_rest(pose, moving, peers.rows, slow_mps, near_m)
+
+
+__all__ = ["Yielding", "all_at_rest", "traffic_near"]
