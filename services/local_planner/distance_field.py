@@ -106,7 +106,7 @@ def build_clearance_field(grid: OccupancyGrid, horizon_m: float) -> ClearanceFie
     )
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _corner_bound_cells(row: int, col: int, b_row: int, b_col: int) -> float:
     """Max over the corners of cell (row, col) of the distance to square (b_row, b_col).
 
@@ -121,7 +121,7 @@ def _corner_bound_cells(row: int, col: int, b_row: int, b_col: int) -> float:
     return worst
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _scan_cell(
     blocked: np.ndarray,
     row: int,
@@ -156,7 +156,7 @@ def _scan_cell(
     return found, nearest_gap
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _candidate_lists(
     blocked: np.ndarray,
     nearest_row: np.ndarray,

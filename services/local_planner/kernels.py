@@ -5,7 +5,10 @@ on-disk cache (``cache=True``) only notices edits to the file of the cached
 function, so a kernel and the helpers it inlines must change together.  The
 Python API around them (argument packing, result types) is
 :mod:`services.local_planner.rollout`; the plain-Python twins that tests
-compare them with are :mod:`services.local_planner.rollout_reference`.
+compare them with are :mod:`services.local_planner.rollout_reference`.  The kernels
+called from Python release the GIL (``nogil``, as do those of the fused scoring, the
+distance field and the peer rows): while one robot of a process hosting several steps,
+the Zenoh callbacks queuing the others' messages run beside it.
 """
 
 from __future__ import annotations
@@ -135,7 +138,7 @@ def row_clearance_m(
     return best
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def rows_by_step(moving: np.ndarray, step_s: float, n_steps: int) -> tuple[np.ndarray, np.ndarray]:
     """For each step k ≤ ``n_steps``, the rows whose prediction holds at ``k * step_s``:
     ``index[start[k]:start[k + 1]]`` (CSR).  A rollout asks every pose of every sample
@@ -192,7 +195,7 @@ def held_arc_step(
             math.cos(turn), math.sin(turn))  # fmt: skip
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def rollout_kernel(
     x0_m: float,
     y0_m: float,
@@ -282,7 +285,7 @@ def ramp_step(value: float, target: float, up_step: float, down_step: float) -> 
     return value + math.copysign(step, target - value)
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def contact_time_kernel(
     x0_m: float,
     y0_m: float,

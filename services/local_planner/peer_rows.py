@@ -20,7 +20,7 @@ from numba import njit
 from services.local_planner.kernels import MOVING_COLUMNS, MOVING_SHAPE_DISC
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _put_legs(
     rows: np.ndarray,
     at: int,
@@ -61,7 +61,7 @@ def _put_legs(
     return at + 1
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _interp(d: float, cum: np.ndarray, values: np.ndarray) -> float:
     """``np.interp(d, cum, values)`` for ``d`` within [cum[0], cum[-1]], its arithmetic."""
     n = cum.size
@@ -79,7 +79,7 @@ def _interp(d: float, cum: np.ndarray, values: np.ndarray) -> float:
     return float(value)
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def announced_rows_kernel(
     poses: np.ndarray,
     stamp_s: float,
@@ -127,7 +127,7 @@ def announced_rows_kernel(
     return rows
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _put_braked(
     rows: np.ndarray,
     at: int,

@@ -26,7 +26,7 @@ from collections.abc import Callable
 
 import zenoh
 
-from common.bus import BusCounters, Publisher, TokenHoldersByKey, TypedSubscriber
+from common.bus import BusCounters, Publisher, SharedDecodes, TokenHoldersByKey, TypedSubscriber
 from common.messages import LocalPlan
 from common.topics import Topics
 
@@ -37,6 +37,8 @@ TILE_MARGIN_M = 1.5
 beyond this robot's) and how far a robot moves while its plan is on its way."""
 PUBLISHERS_KEPT = 4
 """Tile keys a robot keeps a publisher for (it moves on; a new one is declared)."""
+TILE_PLANS: SharedDecodes[LocalPlan] = SharedDecodes(LocalPlan)
+"""The process's decoded tile plans: the robots it hosts hear the same tiles."""
 
 
 def tile_side_m(peer_reach_m: float, announced_reach_m: float) -> float:
@@ -102,6 +104,7 @@ class NearPlanLinks:
                     # Its own plan goes on its tile too: not a peer's.  Not by origin (the
                     # robots one process hosts share its session, and hear each other).
                     ignored_key=self._own_key,
+                    shared=TILE_PLANS,
                 )
         self.tile = tile
 

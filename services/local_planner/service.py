@@ -79,6 +79,7 @@ from services.local_planner.core import (
 from services.local_planner.inbox import Event, Inbox
 from services.local_planner.latency import LatencyCompensation, reading_carried, sensed_ahead
 from services.local_planner.peer_links import PeerLinks
+from services.local_planner.peer_tiles import TILE_PLANS
 from services.local_planner.plan_asking import (
     FIRST_BACKOFF_S,
     FIRST_PLAN_PATIENCE_S,
@@ -213,6 +214,7 @@ class LocalPlannerService(PlanAsking):
             "peer_plans_late": self.peer_links.late,
             "peer_plans_received": core.peers.received,
             "peer_plan_tiles": self.peer_links.tiles,
+            "peer_plans_decoded_shared": TILE_PLANS.hits,  # the process's, not the robot's
             "ticks_planned_ahead": self.latency.lagging_ticks,
         }
         return {**self.counters.as_status_counters(), **self.stats, **extra}

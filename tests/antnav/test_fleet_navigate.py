@@ -127,3 +127,18 @@ def test_on_a_base_that_latches_commands_a_period_late_only_a_compensated_planne
     (on_time,) = run_fleet_in_process(scenario, "improved", 0, wire=False, compensate=True).robots
     (plain,) = run_fleet_in_process(scenario, "improved", 0, wire=False).robots
     assert on_time.trajectory == plain.trajectory  # nothing in flight: nothing changes
+
+
+def test_the_fleet_acceptance_runner_passes_a_parked_robot_beyond_a_door() -> None:
+    """``benchmarks/acceptance/fleet/run.py`` (the outside fleet cases): two robots park
+    just beyond a 2-cell door, one each side, while two others cross it; exit 0 when all
+    reach without contact, and the row says so."""
+    done = subprocess.run(
+        [sys.executable, str(REPO / "benchmarks/acceptance/fleet/run.py"),
+         "fleet-door-parked-beyond", "fleet-corridor-goal-midway"],
+        capture_output=True, text=True, timeout=600, cwd=REPO,
+    )  # fmt: skip
+    assert done.returncode == 0, done.stdout + done.stderr
+    rows = [line for line in done.stdout.splitlines() if line.startswith("| `")]
+    assert [row.split("|")[3].strip() for row in rows] == ["4/4", "2/2"]
+    assert all(row.split("|")[4].strip() == "0 / 0" for row in rows)

@@ -42,7 +42,7 @@ FUSED_CRITICS: tuple[type, ...] = (
 )
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def score_and_select(
     index: np.ndarray,
     v_mps: np.ndarray,
