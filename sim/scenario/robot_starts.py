@@ -4,7 +4,8 @@ A single-robot file needs ``[start]`` (without ``[goal]`` its goals come at runt
 ``antnav navigate`` refuses it, the services take it); a fleet gives ``[[robots]]``
 instead, each with a name that is a usable key segment (``{ns}/{name}/odom``),
 unique, a start whose footprint is free and overlaps no other robot's, an optional
-goal on a free cell and an optional radius.  Errors name the table and field
+goal on a free cell where the robot does not overlap another's goal (both could not
+stand there), and an optional radius.  Errors name the table and field
 (``robots[1].start.cell``), as every :class:`ScenarioError` does.
 """
 
@@ -44,6 +45,7 @@ def validate_robots(scenario: Scenario, grid: OccupancyGrid, source: str) -> Non
                 f"remove [{table}]",
             )  # fmt: skip
     placed: list[tuple[str, float, float, float]] = []
+    goals: list[tuple[str, float, float, float]] = []
     for i, spec in enumerate(scenario.robots):
         prefix = f"robots[{i}]"
         try:
@@ -65,7 +67,18 @@ def validate_robots(scenario: Scenario, grid: OccupancyGrid, source: str) -> Non
                 )  # fmt: skip
         placed.append((spec.name, x_m, y_m, radius_m))
         if spec.goal is not None:
-            require_free_cell(grid, spec.goal.cell, f"{prefix}.goal.cell", source)
+            field = f"{prefix}.goal.cell"
+            require_free_cell(grid, spec.goal.cell, field, source)
+            goal_x, goal_y = grid.cell_center_xy(spec.goal.cell)
+            for name, other_x, other_y, other_radius in goals:
+                apart_m = math.hypot(goal_x - other_x, goal_y - other_y)
+                if apart_m <= radius_m + other_radius:  # both cannot stand there
+                    raise ScenarioError(
+                        source, field, spec.goal.cell,
+                        f"overlaps the goal of robot {name!r} (centres {apart_m:.3g} m "
+                        f"apart, radii {radius_m:g} + {other_radius:g} m)",
+                    )  # fmt: skip
+            goals.append((spec.name, goal_x, goal_y, radius_m))
 
 
 def validate_start(

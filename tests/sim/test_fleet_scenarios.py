@@ -98,6 +98,12 @@ def test_the_single_robot_form_is_a_fleet_of_one_named_robot() -> None:
             "robots[1].start",
             "overlaps the start of robot 'a'",
         ),
+        (  # both cannot stand at their goals (found from outside: one reached, one timed out)
+            '[[robots]]\nname = "a"\nstart = { cell = [0, 0] }\ngoal = { cell = [3, 5] }\n'
+            '[[robots]]\nname = "b"\nstart = { cell = [3, 0] }\ngoal = { cell = [3, 5] }\n',
+            "robots[1].goal.cell",
+            "overlaps the goal of robot 'a' (centres 0 m apart",
+        ),
         (
             '[[robots]]\nname = "a"\nstart = { cell = [0, 0] }\nradius_m = 0.001\n',
             "robots[0].radius_m",
