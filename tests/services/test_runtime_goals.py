@@ -46,6 +46,7 @@ from common.messages import (
     map_to_msg,
 )
 from services.local_planner.core import LocalPlannerCore, LocalPlannerSettings
+from services.simulator.core import FINAL_STATUSES
 from sim.scenario import scenario_grid
 from sim.shipped import load_named_scenario
 from tests.services.helpers import REPO, Collector, collect, run_service
@@ -271,7 +272,17 @@ def test_antnav_goal_cancel_ends_the_running_goal(
     hub, outcomes = realtime_deployment
     nothing = _antnav_goal(hub, "--cancel")
     assert nothing.returncode == 0 and nothing.stdout.strip() == "no goal to cancel", nothing
-    _antnav_goal(hub, "--x", "8.5", "--y", "8.5", "--goal-id", "long")
+    with collect(hub.session, hub.bus.topics.nav_status, NavigationStatus) as statuses:
+        sent = _antnav_goal(hub, "--x", "8.5", "--y", "8.5", "--goal-id", "long")
+        assert sent.returncode == 0, sent
+        # Running, not only acknowledged (once, in a fresh clone's suite on a VM four times
+        # slower than usual, the cancel found the robot idle: this says what came before).
+        running_or_over = {"following", *FINAL_STATUSES}
+        seen = statuses.wait_for(
+            lambda m: any(s.goal_id == "long" and s.status in running_or_over for s in m),
+            WAIT_S,
+        )
+        assert not [s for s in seen if s.goal_id == "long" and s.status in FINAL_STATUSES], seen
     canceled = _antnav_goal(hub, "--cancel", "--json")
     assert canceled.returncode == 0, canceled
     result = json.loads(canceled.stdout)
