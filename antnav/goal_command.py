@@ -196,6 +196,8 @@ def _send_and_follow(
 
     def finished() -> NavigationStatus | None:
         if args.cancel:  # canceled, or idle: there is nothing (left) to cancel
+            if statuses.final is not None and statuses.final.status == "canceled":
+                return statuses.final  # even if the next tick's "idle" came before we woke
             latest = statuses.latest
             return latest if latest is not None and latest.status in ("canceled", "idle") else None
         return statuses.final if args.wait else statuses.first
