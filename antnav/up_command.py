@@ -66,7 +66,7 @@ from antnav.up_waiting import (
     wait_outcome,
     wait_ready,
 )
-from common.arguments import non_negative_float, positive_int
+from common.arguments import non_negative_float, period_fraction, positive_int
 from common.topics import global_planner_service
 
 if TYPE_CHECKING:
@@ -137,6 +137,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "shares as many processes as cores; 1: always a process per robot)",
     )
     parser.add_argument(
+        "--command-phase",
+        type=period_fraction,
+        metavar="FRACTION",
+        help="realtime: when in the control period each robot's command leaves, after its "
+        "tick (python -m services.local_planner --command-phase; default 0.75, 0: at once)",
+    )
+    parser.add_argument(
         "--planner-replicas",
         type=positive_int,
         default=1,
@@ -185,10 +192,20 @@ def service_arguments(
         else []
     )
     clock = ["--realtime"] if args.realtime else ["--lockstep"]
+    command_phase = getattr(args, "command_phase", None)
+    phase = [] if command_phase is None else ["--command-phase", str(command_phase)]
     service_args: dict[str, list[str]] = {
         "map_server": ["--scenario", str(scenario)],
         "global_planner": [],
-        "local_planner": ["--scenario", str(scenario), "--planner", args.planner, *seed, *tuning],
+        "local_planner": [
+            "--scenario",
+            str(scenario),
+            "--planner",
+            args.planner,
+            *seed,
+            *tuning,
+            *phase,
+        ],
         "simulator": [
             "--scenario",
             str(scenario),

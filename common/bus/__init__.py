@@ -83,7 +83,6 @@ from common.bus.options import (
 )
 from common.bus.publisher import Publisher
 from common.bus.session import ConnectionWatch, connection_counters, open_session
-from common.bus.shared_decode import SharedDecodes
 from common.bus.shutdown import install_signal_handlers, shutdown_requested
 from common.bus.subscriber import PARKED_MAX, SENDER_GRACE_S, WARNING_PERIOD_S, TypedSubscriber
 
@@ -114,7 +113,6 @@ __all__ = [
     "Presence",
     "Publisher",
     "ServicesNotReadyError",
-    "SharedDecodes",
     "TokenHolders",
     "TokenHoldersByKey",
     "TypedSubscriber",

@@ -14,7 +14,6 @@ import zenoh
 
 from common.bus.counters import FOREIGN, MALFORMED, BusCounters, UnusableMessageError
 from common.bus.liveliness import TokenHolders, TokenHoldersByKey, sender_of
-from common.bus.shared_decode import SharedDecodes
 from common.messages import MessageError, decode
 
 log = logging.getLogger("antnav.bus")
@@ -79,8 +78,6 @@ class TypedSubscriber(Generic[M]):
     samples name their sender, with a :class:`TokenHoldersByKey` as ``senders``).  A
     sample whose key ``ignored_key`` holds true of is dropped unread and uncounted (a
     robot's own announcement on a wildcard key that other robots of its session use too).
-    With ``shared`` the payload is decoded through it (:mod:`.shared_decode`: one decode
-    for the subscribers of a process that receive the same sample).
     """
 
     def __init__(
@@ -96,11 +93,9 @@ class TypedSubscriber(Generic[M]):
         polled: int | None = None,
         keyed: bool = False,
         ignored_key: Callable[[str], bool] | None = None,
-        shared: SharedDecodes[M] | None = None,
     ) -> None:
         self.key = key
         self.cls = cls
-        self._shared = shared
         self.received = 0
         self.rejected = 0
         self.refused = 0
@@ -158,8 +153,7 @@ class TypedSubscriber(Generic[M]):
                 return
             try:
                 payload = sample.payload.to_bytes()
-                shared = self._shared
-                msg = decode(payload, self.cls) if shared is None else shared.decode(payload)
+                msg = decode(payload, self.cls)
             except MessageError as err:
                 self._refuse(key, MALFORMED, f"rejected a payload on {key}: {err}")
                 return

@@ -27,10 +27,11 @@ import argparse
 from collections.abc import Sequence
 from typing import TYPE_CHECKING
 
-from common.arguments import non_negative_int, positive_float
+from common.arguments import non_negative_int, period_fraction, positive_float
 from common.bus import BusOptions, add_bus_arguments, options_from_args
 from common.process_exit import exit_process
 from common.service_main import service_main
+from services.local_planner.command_release import COMMAND_PHASE
 
 if TYPE_CHECKING:
     from services.local_planner.core import LocalPlannerSettings
@@ -97,6 +98,15 @@ def build_parser() -> argparse.ArgumentParser:
         type=positive_float,
         default=120.0,
         help="the same for replans failing one after the other (default %(default)s)",
+    )
+    parser.add_argument(
+        "--command-phase",
+        type=period_fraction,
+        default=COMMAND_PHASE,
+        metavar="FRACTION",
+        help="in realtime, send each velocity command this fraction of the control period "
+        "after its tick (the base latches it at the next boundary; a step that ends later "
+        "sends at once); 0 sends every command as soon as it is ready (default %(default)s)",
     )
     parser.add_argument(
         "--robots",

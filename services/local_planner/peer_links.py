@@ -25,6 +25,7 @@ from common.messages import LocalPlan, Odometry
 from common.topics import Topics, local_planner_service
 from services.local_planner.core import LocalPlannerCore
 from services.local_planner.peer_tiles import NearPlanLinks, tile_side_m
+from services.local_planner.tile_exchange import TileExchange
 
 PEER_PLAN_WAIT_S = 0.25
 """In lockstep, how long a tick waits for the fleet's plans of the tick before (see
@@ -46,8 +47,12 @@ class PeerLinks:
         topics: Topics,
         core: LocalPlannerCore,
         counters: BusCounters,
+        tiles: TileExchange | None = None,
     ) -> None:
+        """``tiles``: the process's tile subscriptions (hosted robots share them); None:
+        the robot's own."""
         self.core = core
+        self._tiles = tiles
         self.late = 0
         """Lockstep ticks stepped before every plan of the tick before came."""
         self._session = session
@@ -90,7 +95,7 @@ class PeerLinks:
             self._subscribers.clear()
             self.near = NearPlanLinks(
                 self._session, self._topics, self._by_key, self.core.on_peer_plan,
-                self._counters, self._side_m, max(8, 2 * len(self._holders)),
+                self._counters, self._side_m, max(8, 2 * len(self._holders)), self._tiles,
             )  # fmt: skip
         elif not realtime and self.near is not None:
             self.near.undeclare()
@@ -101,6 +106,11 @@ class PeerLinks:
     def tiles(self) -> int:
         """How many map tiles the robot hears the fleet's plans from (0: every peer's key)."""
         return 0 if self.near is None else self.near.subscribed
+
+    def shared_counters(self) -> dict[str, int]:
+        """What the process's tile subscriptions refused (every hosted robot reports the
+        same: the process's, not the robot's); empty when the robot has its own."""
+        return {} if self._tiles is None else self._tiles.counters.as_status_counters()
 
     def poll(self) -> int:
         """Hand every plan that came since the last poll to the core; how many came."""

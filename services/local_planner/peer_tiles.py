@@ -4,8 +4,9 @@ Every robot of a cooperative fleet announces its local plan on ``{ns}/NAME/local
 and, in realtime, a copy on the key of the map tile it stands in,
 ``{ns}/@near/X/Y/NAME`` (:meth:`common.topics.Topics.near_plan`; the verbatim ``@near``
 chunk keeps the copies away from ``{ns}/**``, so the recorder and viewers get each plan
-once).  A robot subscribes to the 3 × 3 tiles around its own and moves the
-subscriptions when it changes tile (:class:`NearPlanLinks`).
+once).  A robot listens to the 3 × 3 tiles around its own and moves on when it changes
+tile (:class:`NearPlanLinks`); the robots one process hosts share one subscription per
+tile (:mod:`services.local_planner.tile_exchange`).
 
 Why: subscribed to every peer, each of N robots received N - 1 plans a tick — in the
 32-robot realtime fleet on 2 cores about 0.9 ms of each planner's ~2 ms a tick (poll,
@@ -26,19 +27,16 @@ from collections.abc import Callable
 
 import zenoh
 
-from common.bus import BusCounters, Publisher, SharedDecodes, TokenHoldersByKey, TypedSubscriber
+from common.bus import BusCounters, Publisher, TokenHoldersByKey
 from common.messages import LocalPlan
 from common.topics import Topics
-
-Tile = tuple[int, int]
+from services.local_planner.tile_exchange import Tile, TileExchange
 
 TILE_MARGIN_M = 1.5
 """Added to the tile side beyond reach and route length: the peers' radii (up to 1 m
 beyond this robot's) and how far a robot moves while its plan is on its way."""
 PUBLISHERS_KEPT = 4
 """Tile keys a robot keeps a publisher for (it moves on; a new one is declared)."""
-TILE_PLANS: SharedDecodes[LocalPlan] = SharedDecodes(LocalPlan)
-"""The process's decoded tile plans: the robots it hosts hear the same tiles."""
 
 
 def tile_side_m(peer_reach_m: float, announced_reach_m: float) -> float:
@@ -58,7 +56,8 @@ def tiles_around(tile: Tile) -> list[Tile]:
 
 
 class NearPlanLinks:
-    """The subscriptions to the nine tiles around the robot, and its own tile announcements."""
+    """The robot's nine tiles in the process's :class:`TileExchange`, and its own tile
+    announcements."""
 
     def __init__(
         self,
@@ -69,62 +68,45 @@ class NearPlanLinks:
         counters: BusCounters,
         side_m: float,
         ring: int,
+        exchange: TileExchange | None = None,
     ) -> None:
+        """``exchange``: the process's (hosted robots share one); None: one of its own,
+        with this robot's ``senders``, ``counters`` and ``ring``."""
         self.side_m = side_m
         self.tile: Tile | None = None
         self._session = session
         self._topics = topics
-        self._senders = senders
         self._on_plan = on_plan
-        self._counters = counters
-        self._ring = ring
         self._own_suffix = f"/{topics.robot}"
-        self._subscribers: dict[Tile, TypedSubscriber[LocalPlan]] = {}
+        self._owns_exchange = exchange is None
+        self._exchange = exchange or TileExchange(
+            # Its own plan goes on its tile too: not a peer's.  Not by origin (the robots
+            # one process hosts share its session, and hear each other).
+            session, topics, senders, counters, ring, ignored_key=self._own_key,
+        )  # fmt: skip
         self._publishers: dict[Tile, Publisher[LocalPlan]] = {}
 
     def follow(self, x_m: float, y_m: float) -> None:
-        """Subscribe to the tiles around (x, y), leaving those no longer around."""
+        """Listen to the tiles around (x, y), leaving those no longer around."""
         tile = tile_of(x_m, y_m, self.side_m)
         if tile == self.tile:
             return
-        wanted = tiles_around(tile)
-        for old in [t for t in self._subscribers if t not in wanted]:
-            self._subscribers.pop(old).undeclare()
-        for new in wanted:
-            if new not in self._subscribers:
-                self._subscribers[new] = TypedSubscriber(
-                    self._session,
-                    self._topics.near_plans(new),
-                    LocalPlan,
-                    self._deliver,
-                    counters=self._counters,
-                    senders=self._senders,
-                    polled=self._ring,
-                    keyed=True,
-                    # Its own plan goes on its tile too: not a peer's.  Not by origin (the
-                    # robots one process hosts share its session, and hear each other).
-                    ignored_key=self._own_key,
-                    shared=TILE_PLANS,
-                )
+        self._exchange.follow(self._topics.robot, tiles_around(tile), self._on_plan)
         self.tile = tile
 
     @property
     def subscribed(self) -> int:
-        """How many tiles are subscribed to now."""
-        return len(self._subscribers)
+        """How many tiles the robot listens to now."""
+        return 0 if self.tile is None else len(tiles_around(self.tile))
 
     def _own_key(self, key: str) -> bool:
         """Its own announcement: a tile key ends in the sender's name (no '/' in names)."""
         return key.endswith(self._own_suffix)
 
-    def _deliver(self, key: str, msg: LocalPlan) -> None:
-        robot = self._topics.robot_of_near_plan(key)
-        if robot is not None:  # the sender check passed: the key names a fleet robot
-            self._on_plan(robot, msg)
-
     def poll(self) -> int:
-        """Hand every plan that came since the last poll on; how many came."""
-        return sum(subscriber.poll() for subscriber in self._subscribers.values())
+        """Hand every plan that came since the last poll on (to every robot of the
+        exchange); how many came."""
+        return self._exchange.poll()
 
     def announce(self, plan: LocalPlan, payload: bytes | None = None) -> None:
         """Put this robot's ``plan`` (``payload``: already encoded) on the key of the tile
@@ -142,15 +124,15 @@ class NearPlanLinks:
         publisher.publish(plan, payload)
 
     def close(self) -> None:
-        """Undeclare every subscription (the robot may subscribe again with :meth:`follow`)."""
-        for subscriber in self._subscribers.values():
-            subscriber.undeclare()
-        self._subscribers.clear()
+        """Leave the tiles (the robot may listen again with :meth:`follow`)."""
+        self._exchange.leave(self._topics.robot)
         self.tile = None
 
     def undeclare(self) -> None:
         """:meth:`close`, and the tile publishers too."""
         self.close()
+        if self._owns_exchange:
+            self._exchange.close()
         for publisher in self._publishers.values():
             publisher.undeclare()
         self._publishers.clear()

@@ -42,9 +42,11 @@ from common.heap import freeze_startup_heap
 from common.process_exit import exit_process
 from common.service_status import StatusReporter
 from common.topics import local_planner_service
+from services.local_planner.command_release import COMMAND_PHASE, CommandRelease
 from services.local_planner.core import LocalPlannerSettings
 from services.local_planner.plan_asking import FIRST_PLAN_PATIENCE_S, REPLAN_PATIENCE_S
 from services.local_planner.service import LocalPlannerService
+from services.local_planner.tile_exchange import TileExchange
 from services.local_planner.turns import TickTurns
 from services.local_planner.warm_up import warm_up
 
@@ -83,10 +85,13 @@ def serve_robot(
     kernels_ready: Callable[[], object],
     shared: zenoh.Session | None = None,
     turns: TickTurns | None = None,
+    release: CommandRelease | None = None,
+    tiles: TileExchange | None = None,
 ) -> int:
     """One robot's local planner until ``shutdown``, on its own session or the process's
-    ``shared`` one (and the hosted robots' ``turns``); ``kernels_ready`` returns once the
-    DWA kernels are compiled (it compiles them, for a single robot)."""
+    ``shared`` one (and the hosted robots' ``turns``, command ``release`` and ``tiles``);
+    ``kernels_ready`` returns once the DWA kernels are compiled (it compiles them, for a
+    single robot)."""
     topics = options.topics
     service_name = local_planner_service(topics.robot)
     began = time.perf_counter()
@@ -103,6 +108,9 @@ def serve_robot(
             first_plan_patience_s=getattr(args, "first_plan_patience_s", FIRST_PLAN_PATIENCE_S),
             replan_patience_s=getattr(args, "replan_patience_s", REPLAN_PATIENCE_S),
             turns=turns,
+            release=release,
+            tiles=tiles,
+            command_phase=getattr(args, "command_phase", COMMAND_PHASE),
         )
         try:
             # The last status, with the final counters, on every way out (a signal while
@@ -151,6 +159,8 @@ def _serve_on(
     warmed = threading.Event()
     failures: list[BaseException] = []
     turns = TickTurns()
+    release = CommandRelease()  # one thread sends every hosted robot's commands
+    tiles = TileExchange.for_fleet(session, options.topics, settings[0].fleet)
 
     def kernels_ready() -> None:
         while not warmed.wait(JOIN_POLL_S) and not shutdown.is_set():
@@ -159,7 +169,7 @@ def _serve_on(
     def serve(robot: LocalPlannerSettings) -> None:
         try:
             own = dataclasses.replace(options, robot=robot.robot)
-            serve_robot(args, own, robot, shutdown, kernels_ready, session, turns)
+            serve_robot(args, own, robot, shutdown, kernels_ready, session, turns, release, tiles)
         except BaseException as err:  # one robot's failure stops the process
             failures.append(err)
             shutdown.set()
@@ -179,6 +189,8 @@ def _serve_on(
     for thread in threads:
         while thread.is_alive():
             thread.join(JOIN_POLL_S)
+    release.close()
+    tiles.close()
     if failures:
         raise failures[0]
     return 0

@@ -15,7 +15,8 @@ stream — the one a recording holds:
   has not latched yet, :mod:`.latency`), and a plan request the core returns is asked
   synchronously on ``{ns}/plan`` (``--plan-timeout-s``), again and again within bounds
   (:mod:`.plan_asking`: every mission ends).  Then ``VelocityCommand``, ``LocalPlan``
-  and ``NavigationStatus`` are published, in this order;
+  and ``NavigationStatus`` are published, in this order (:mod:`.answers`; in realtime
+  the command waits for its phase of the period, :mod:`.command_release`);
 * a goal (``{ns}/{robot}/goal``, from any session) goes to the core
   (:mod:`services.local_planner.goals`): the statuses of a preempted goal are
   published at once, and a goal that came while idle starts from the newest
@@ -33,7 +34,9 @@ a plan that kept failing, no progress), ``plan_requests``, ``plan_failures``,
 planner's A* fallback on a large map), ``replans_deferred`` (ticks answered
 without asking, during a back-off), ``odometry_skipped``, ``ticks_answered``,
 ``ticks_answered_again`` (a tick that came again, answered again),
-``ticks_planned_ahead`` (carried forward), ``goals_received``, ``goals_repeated`` and
+``ticks_planned_ahead`` (carried forward), ``commands_held`` / ``commands_after_phase``
+(realtime commands that waited for their phase / whose step ended after it),
+``goals_received``, ``goals_repeated`` and
 ``errors`` (messages the core could not use: logged at most once a second, never fatal).
 """
 
@@ -53,23 +56,21 @@ from common.bus import (
     IMPLAUSIBLE,
     WARNING_PERIOD_S,
     BusCounters,
-    Publisher,
     TokenHolders,
     TypedSubscriber,
 )
 from common.messages import (
     ClockTick,
     GoalCancel,
-    LocalPlan,
     MapMsg,
     NavigationGoal,
     NavigationStatus,
     Odometry,
     SensedObstaclesMsg,
-    VelocityCommand,
-    encode,
 )
 from common.topics import Topics
+from services.local_planner.answers import TickAnswers
+from services.local_planner.command_release import COMMAND_PHASE, CommandRelease
 from services.local_planner.core import (
     LocalPlannerCore,
     LocalPlannerSettings,
@@ -79,7 +80,6 @@ from services.local_planner.core import (
 from services.local_planner.inbox import Event, Inbox
 from services.local_planner.latency import LatencyCompensation, reading_carried, sensed_ahead
 from services.local_planner.peer_links import PeerLinks
-from services.local_planner.peer_tiles import TILE_PLANS
 from services.local_planner.plan_asking import (
     FIRST_BACKOFF_S,
     FIRST_PLAN_PATIENCE_S,
@@ -87,6 +87,7 @@ from services.local_planner.plan_asking import (
     PlanAsking,
 )
 from services.local_planner.plan_queries import fetch_map, query_plan
+from services.local_planner.tile_exchange import TileExchange
 from services.local_planner.turns import TickTurns
 from services.local_planner.warm_up import warm_up
 
@@ -123,8 +124,13 @@ class LocalPlannerService(PlanAsking):
         first_plan_patience_s: float = FIRST_PLAN_PATIENCE_S,
         replan_patience_s: float = REPLAN_PATIENCE_S,
         turns: TickTurns | None = None,
+        release: CommandRelease | None = None,
+        command_phase: float = COMMAND_PHASE,
+        tiles: TileExchange | None = None,
     ) -> None:
-        """``turns``: the process's, when it hosts several robots (:mod:`.turns`)."""
+        """``turns``, ``release`` and ``tiles``: the process's, when it hosts several
+        robots (:mod:`.turns`, :mod:`.command_release`, :mod:`.tile_exchange`);
+        ``command_phase``: when in the period a realtime command leaves (0: at once)."""
         self.session = session
         self.topics = topics
         self.settings = settings
@@ -165,9 +171,6 @@ class LocalPlannerService(PlanAsking):
         """The last mission whose end was logged."""
         self.clock_mode: str | None = None
         """The simulator's clock mode (``lockstep``/``realtime``), once a ClockTick came."""
-        self.cmd_pub = Publisher(session, topics.cmd_vel, VelocityCommand, counters=counters)
-        self.plan_pub = Publisher(session, topics.local_plan, LocalPlan, counters=counters)
-        self.nav_pub = Publisher(session, topics.nav_status, NavigationStatus, counters=counters)
         # Who may send what (issue 9): the world only from the simulator, the map only
         # from the map server, plans only from the global planner.
         self.simulator = TokenHolders(session, topics, SIMULATOR, self._on_simulator_token)
@@ -189,10 +192,15 @@ class LocalPlannerService(PlanAsking):
             on(topics.goal, NavigationGoal, self.inbox.put_goal),
             on(topics.goal_cancel, GoalCancel, lambda m: self.inbox.put("cancel", m)),
         ]
-        self.peer_links = PeerLinks(session, topics, self.core, counters)
+        self.peer_links = PeerLinks(session, topics, self.core, counters, tiles)
+        self.answers = TickAnswers(
+            session, topics, counters, self.latency, self.peer_links, release, command_phase
+        )
 
     def _on_odometry(self, msg: Odometry) -> None:
-        self.latency.arrived(msg)
+        arrived_s = time.monotonic()
+        self.latency.arrived(msg, at_s=arrived_s)
+        self.answers.arrived(msg.tick, arrived_s)
         self.inbox.put("odom", msg)
 
     def _on_clock(self, msg: ClockTick) -> None:
@@ -214,8 +222,9 @@ class LocalPlannerService(PlanAsking):
             "peer_plans_late": self.peer_links.late,
             "peer_plans_received": core.peers.received,
             "peer_plan_tiles": self.peer_links.tiles,
-            "peer_plans_decoded_shared": TILE_PLANS.hits,  # the process's, not the robot's
             "ticks_planned_ahead": self.latency.lagging_ticks,
+            **self.answers.status_counters(),
+            **self.peer_links.shared_counters(),
         }
         return {**self.counters.as_status_counters(), **self.stats, **extra}
 
@@ -299,7 +308,7 @@ class LocalPlannerService(PlanAsking):
     def _publish_ended(self, statuses: list[NavigationStatus]) -> None:
         for status in statuses:
             log.info("goal %s ended: %s", status.goal_id, status.reason)
-            self.nav_pub.publish(status)
+            self.answers.nav_pub.publish(status)
         if statuses:
             self._reset_replan_backoff()
 
@@ -414,28 +423,15 @@ class LocalPlannerService(PlanAsking):
     def _publish(self, outputs: TickOutputs) -> None:
         if outputs.command is not None:
             self._answered = outputs
-            self.cmd_pub.publish(outputs.command)
-            self.latency.sent(outputs.command.tick, outputs.command.v_mps, outputs.command.w_rps)
             self.stats["ticks_answered"] += 1
-        self._publish_plan_and_status(outputs)
-
-    def _publish_plan_and_status(self, outputs: TickOutputs) -> None:
-        """The chosen trajectory on its key and, in a realtime fleet, its tile's (encoded
-        once), then the status."""
-        if outputs.local_plan is not None:
-            payload = encode(outputs.local_plan)
-            self.plan_pub.publish(outputs.local_plan, payload)
-            self.peer_links.announce(outputs.local_plan, payload)
-        if outputs.status is not None:
-            self.nav_pub.publish(outputs.status)
+        self.answers.publish(outputs, realtime=self.clock_mode == "realtime")
 
     def _publish_again(self, outputs: TickOutputs | None) -> None:
         """A tick already answered came again (a paused simulator repeats its tick 0): the
         same answer again, so whoever missed it has it; the core is not stepped twice."""
-        assert outputs is not None and outputs.command is not None
+        assert outputs is not None
         self.stats["ticks_answered_again"] += 1
-        self.cmd_pub.publish(outputs.command)
-        self._publish_plan_and_status(outputs)
+        self.answers.publish_again(outputs)
 
     def close(self) -> None:
         for holders in (self.simulator, self.map_servers, self.planners):
@@ -443,8 +439,7 @@ class LocalPlannerService(PlanAsking):
         self.peer_links.close()
         for subscriber in self._subscribers:
             subscriber.undeclare()
-        for publisher in (self.cmd_pub, self.plan_pub, self.nav_pub):
-            publisher.undeclare()
+        self.answers.close()
 
 
 __all__ = ["Inbox", "LocalPlannerService", "fetch_map", "query_plan", "warm_up"]

@@ -11,7 +11,9 @@ about the same moment of every tick: the first robot's soon after the tick, the 
 one's after the others' steps, each of them regular.
 
 The step (the core's DWA and navigator) and its answer (command, trajectory, status) take
-the turn, so a robot's command leaves before the next robot steps; waiting for a sensor
+the turn, so a robot's answer is out (in realtime its command handed to the release that
+sends it at its phase of the period, :mod:`.command_release`) before the next robot
+steps; waiting for a sensor
 reading, or for a plan from the global planner, does not, so a robot that waits never
 holds the others back.  A 32-robot realtime fleet in two processes, recorder on (session
 15, alternating runs): worst robot's p99 150 and 150 ms against 215 and 170 ms for turns

@@ -16,7 +16,6 @@ from common.bus import (
     BusCounters,
     LocalHub,
     Publisher,
-    SharedDecodes,
     TokenHolders,
     TypedSubscriber,
     UnusableMessageError,
@@ -253,47 +252,4 @@ def test_a_flood_cannot_keep_a_poll_from_returning() -> None:
             stop.set()
             flooder.join(WAIT_S)
         subscriber.undeclare()
-        holders.undeclare()
-
-
-def test_subscribers_sharing_decodes_get_one_message_and_still_check_each_sample() -> None:
-    """Two robots of one process on the same key (:mod:`common.bus.shared_decode`): the
-    payload is decoded once, both get the same frozen message; the stranger's copy of it
-    is still refused by each (the sender check is per sample); a malformed payload is
-    refused by each and not kept; only the newest ``kept`` stay."""
-    with hub_and_two_clients() as (hub, planner, stranger):
-        topics = hub.bus.topics
-        counters = BusCounters()
-        shared: SharedDecodes[VelocityCommand] = SharedDecodes(VelocityCommand, kept=2)
-        holders = TokenHolders(hub.session, topics, "local_planner")
-        got: list[list[VelocityCommand]] = [[], []]
-        subscribers = []
-        for mine in got:
-            subscriber = TypedSubscriber(
-                hub.session, topics.cmd_vel, VelocityCommand, mine.append,
-                counters=counters, senders=holders, polled=4, shared=shared,
-            )  # fmt: skip
-            subscribers.append(subscriber)
-        with declare_alive(planner, topics, "local_planner"):
-            assert holders.wait(WAIT_S)
-            seen: list[bytes] = []
-            watcher = hub.session.declare_subscriber(
-                topics.cmd_vel, lambda s: seen.append(s.payload.to_bytes())
-            )
-            Publisher(planner, topics.cmd_vel, VelocityCommand).publish(_command(1))
-            stranger.put(topics.cmd_vel, encode(_command(1)))  # the same bytes, not ours
-            stranger.put(topics.cmd_vel, b'{"tick": "x"}')
-            _wait(lambda: len(seen) == 3, "the three samples")
-            assert [subscriber.poll() for subscriber in subscribers] == [3, 3]
-            assert len(got[0]) == len(got[1]) == 1
-            assert got[0][0] is got[1][0] and got[0][0].tick == 1
-            _wait(lambda: counters.refusals(FOREIGN) == 2, "the stranger's copy refused twice")
-            assert sum(subscriber.rejected for subscriber in subscribers) == 2
-            assert (shared.misses, shared.hits) == (3, 3)  # the bad one each time, not kept
-            watcher.undeclare()
-        for tick in (2, 3, 1):
-            shared.decode(encode(_command(tick)))
-        assert shared.misses == 6  # tick 1 was the oldest of three: no longer kept
-        for subscriber in subscribers:
-            subscriber.undeclare()
         holders.undeclare()

@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 from common.bus import (
+    FOREIGN,
     BusCounters,
     Publisher,
     TokenHolders,
@@ -31,6 +32,7 @@ from services.local_planner.peer_tiles import (
     tile_side_m,
     tiles_around,
 )
+from services.local_planner.tile_exchange import TileExchange
 
 REACH_M, ROUTE_M = 4.2, 1.5  # a fleet at 0.5 m/s with a 3 s window, radius 0.2 m
 WAIT_S = 30.0
@@ -210,6 +212,58 @@ def test_robots_hosted_on_one_session_hear_each_other_but_not_themselves() -> No
             for h in holders.values():
                 h.undeclare()
             host.close()
+
+
+def test_hosted_robots_share_one_subscription_per_tile_and_each_plan_is_taken_once() -> None:
+    """The process's :class:`TileExchange` (``--robots``): one subscription per tile any
+    hosted robot listens to; a plan is taken off its ring once and handed to every hosted
+    robot whose nine tiles hold its tile, never to its sender; a stranger's plan on a
+    robot's key is refused once, in the process's counters."""
+    side = tile_side_m(REACH_M, ROUTE_M)
+    with open_local_hub(namespace=unique_namespace("tile-exchange")) as hub:
+        ns = hub.bus.namespace
+        host = open_unwatched_session(hub.bus.client_options())
+        outsider = open_unwatched_session(hub.bus.client_options())  # holds no token
+        names = ("a", "b", "c")
+        tokens = [declare_alive(host, Topics(ns), local_planner_service(n)) for n in names]
+        exchange = TileExchange.for_fleet(host, Topics(ns), names)
+        heard = {n: _Heard() for n in names}
+        links: dict[str, NearPlanLinks] = {}
+        try:
+            for name in names:
+                senders = TokenHoldersByKey({}, Topics(ns, name).robot_of_near_plan, "planner")
+                links[name] = NearPlanLinks(host, Topics(ns, name), senders, heard[name],
+                                            BusCounters(), side, 8, exchange)  # fmt: skip
+            links["a"].follow(1.0, 1.0)  # tile (0, 0)
+            links["b"].follow(side + 1.0, 1.0)  # (1, 0): a's tile is around b, and b's is a's
+            links["c"].follow(2 * side + 1.0, 1.0)  # (2, 0): b's tile is around c, a's is not
+            assert exchange.subscribed == 5 * 3  # the union: columns -1..3, rows -1..1
+            stranger = Publisher(outsider, Topics(ns, "b").near_plan((0, 0)), LocalPlan)
+            deadline = time.monotonic() + WAIT_S
+            tick, taken = 0, 0
+            while not (heard["a"].plans and heard["b"].plans and heard["c"].plans):
+                assert time.monotonic() < deadline, "timed out waiting for the plans"
+                tick += 1
+                links["a"].announce(_plan(1.0, 1.0, 0.0, tick))
+                links["b"].announce(_plan(side + 1.0, 1.0, 0.0, tick))
+                time.sleep(0.1)
+                taken += links["c"].poll()  # whoever polls delivers to every robot
+            _until(links["a"], lambda: exchange.counters.refusals(FOREIGN) >= 1,
+                   lambda: stranger.publish(_plan(1.0, 1.0, 0.0, 0)))  # fmt: skip
+            assert {robot for robot, _ in heard["a"].plans} == {"b"}
+            assert {robot for robot, _ in heard["b"].plans} == {"a"}
+            assert {robot for robot, _ in heard["c"].plans} == {"b"}
+            delivered = sum(len(h.plans) for h in heard.values())
+            assert 0 < taken < delivered  # b's plans taken once, handed to a and to c
+            stranger.undeclare()
+        finally:
+            for link in links.values():
+                link.undeclare()
+            exchange.close()
+            for t in tokens:
+                t.undeclare()
+            for s in (outsider, host):
+                s.close()
 
 
 @pytest.mark.parametrize("key", ["ns/@near/1/2/r1", "ns/@near/-1/0/r1"])

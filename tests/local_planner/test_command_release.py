@@ -1,0 +1,85 @@
+"""Realtime commands at a fixed phase of the period (services/local_planner/command_release.py)."""
+
+from __future__ import annotations
+
+import threading
+import time
+
+import pytest
+
+from services.local_planner.command_release import CommandRelease, TickClock
+
+PERIOD_S = 0.1
+
+
+def test_the_tick_clock_takes_the_earliest_arrival_so_a_late_callback_does_not_move_it() -> None:
+    clock = TickClock(PERIOD_S, window_ticks=5)
+    assert clock.due_s(0, 0.75) is None  # nothing arrived yet
+    clock.observe(10, 101.0 + 0.002)  # published at 100 + k·0.1, arrived 2 ms later
+    clock.observe(11, 101.1 + 0.040)  # a callback 40 ms late (the GIL)
+    clock.observe(12, 101.2 + 0.003)
+    assert clock.due_s(13, 0.75) == pytest.approx(100.002 + 13.75 * PERIOD_S)
+
+
+def test_the_tick_clock_follows_a_simulator_that_restarted_its_schedule() -> None:
+    clock = TickClock(PERIOD_S, window_ticks=3)
+    for tick in range(3):
+        clock.observe(tick, 10.0 + tick * PERIOD_S)
+    for tick in range(3, 6):  # the simulator fell half a second behind and restarted
+        clock.observe(tick, 10.5 + tick * PERIOD_S)
+    assert clock.due_s(6, 0.5) == pytest.approx(10.5 + 6.5 * PERIOD_S)
+
+
+def test_commands_leave_at_their_due_time_in_due_order_and_a_late_one_at_once() -> None:
+    release = CommandRelease()
+    sent: list[tuple[str, float]] = []
+    done = threading.Event()
+
+    def send(name: str) -> None:
+        sent.append((name, time.monotonic()))
+        if len(sent) == 3:
+            done.set()
+
+    try:
+        now = time.monotonic()
+        assert release.submit(now + 0.30, lambda: send("late")) == now + 0.30
+        assert release.submit(now + 0.15, lambda: send("early")) == now + 0.15
+        at_once = release.submit(now - 0.01, lambda: send("overdue"))
+        assert sent[0][0] == "overdue" and at_once >= now  # by the submitting thread
+        assert done.wait(10.0)
+    finally:
+        release.close()
+    assert [name for name, _ in sent] == ["overdue", "early", "late"]
+    assert sent[1][1] >= now + 0.15 and sent[2][1] >= now + 0.30  # never before due
+
+
+def test_close_sends_what_waits_and_a_failing_send_does_not_stop_the_others() -> None:
+    release = CommandRelease()
+    sent: list[str] = []
+
+    def broken() -> None:
+        raise RuntimeError("publisher undeclared")
+
+    far = time.monotonic() + 3600.0
+    release.submit(far, broken)
+    release.submit(far + 1.0, lambda: sent.append("stop"))
+    release.close()
+    assert sent == ["stop"]  # the final stop of a mission is never lost
+    release.submit(far, lambda: sent.append("after close"))
+    assert sent == ["stop", "after close"]  # once closed: at once
+
+
+def test_a_failing_send_on_the_thread_leaves_it_running() -> None:
+    release = CommandRelease()
+    came = threading.Event()
+
+    def broken() -> None:
+        raise RuntimeError("publisher undeclared")
+
+    try:
+        now = time.monotonic()
+        release.submit(now + 0.05, broken)
+        release.submit(now + 0.10, came.set)
+        assert came.wait(10.0)
+    finally:
+        release.close()
