@@ -33,6 +33,10 @@ COMMAND_PHASE = 0.75
 that almost every step of a 32-robot fleet on 2 cores has ended (hosted robots answer
 65-68 ms after their tick at p99, session 15), early enough that the command crosses
 the hub and the simulator's callback before the boundary (25 ms at 10 Hz)."""
+COALESCE_S = 0.002
+"""Commands due this soon after the one the thread woke for leave with it: the robots one
+process hosts have their own estimates of the same tick's time, so their commands fall
+due within a millisecond or two, and one wake-up sends them all."""
 CLOCK_WINDOW_TICKS = 50
 """Ticks whose arrivals estimate when a tick is published (5 s at 10 Hz): long enough to
 hold an on-time arrival, short enough to follow a simulator that restarted its schedule."""
@@ -68,7 +72,8 @@ class TickClock:
 
 
 class CommandRelease:
-    """Sends each submitted command at its due time, in due order, on a thread of its own.
+    """Sends each submitted command at its due time, in due order, on a thread of its own
+    (those due within :data:`COALESCE_S` after it with it).
 
     A command already due is sent by the submitting thread at once (nothing gained by a
     hand-over).  :meth:`close` sends what still waits, so a final stop is never lost.
@@ -81,6 +86,8 @@ class CommandRelease:
         self._order = itertools.count()
         self._changed = threading.Condition()
         self._closed = False
+        self.batches = 0
+        """Wake-ups that sent something."""
         self._thread = threading.Thread(target=self._run, name="command-release", daemon=True)
         self._thread.start()
 
@@ -106,8 +113,10 @@ class CommandRelease:
                 if self._closed:
                     return
                 ready = []
-                while self._due and self._due[0][0] <= self._clock():
+                until_s = self._clock() + COALESCE_S
+                while self._due and self._due[0][0] <= until_s:
                     ready.append(heapq.heappop(self._due)[2])
+                self.batches += 1
             for send in ready:
                 _send(send)
 

@@ -7,7 +7,7 @@ import time
 
 import pytest
 
-from services.local_planner.command_release import CommandRelease, TickClock
+from services.local_planner.command_release import COALESCE_S, CommandRelease, TickClock
 
 PERIOD_S = 0.1
 
@@ -51,6 +51,28 @@ def test_commands_leave_at_their_due_time_in_due_order_and_a_late_one_at_once() 
         release.close()
     assert [name for name, _ in sent] == ["overdue", "early", "late"]
     assert sent[1][1] >= now + 0.15 and sent[2][1] >= now + 0.30  # never before due
+
+
+def test_commands_due_within_the_coalescing_time_leave_in_one_wake_up() -> None:
+    release = CommandRelease()
+    sent: list[tuple[int, float]] = []
+    done = threading.Event()
+
+    def send(k: int) -> None:
+        sent.append((k, time.monotonic()))
+        if len(sent) == 4:
+            done.set()
+
+    try:
+        due = time.monotonic() + 0.1
+        for k in range(4):  # four hosted robots' estimates of one tick, 0.4 ms apart
+            release.submit(due + k * 0.0004, lambda k=k: send(k))
+        assert done.wait(10.0)
+    finally:
+        release.close()
+    assert [k for k, _ in sent] == [0, 1, 2, 3] and sent[0][1] >= due
+    assert release.batches == 1  # one wake-up for the four, not one each
+    assert COALESCE_S > 3 * 0.0004
 
 
 def test_close_sends_what_waits_and_a_failing_send_does_not_stop_the_others() -> None:
