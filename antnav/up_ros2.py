@@ -43,9 +43,13 @@ def service_arguments(
     """The services of a ROS-driven run and their own arguments."""
     seed = [] if args.seed is None else ["--seed", str(args.seed)]
     domain = [] if args.ros_domain is None else ["--ros-domain", str(args.ros_domain)]
+    # A ROS base acts on a command when it comes, not at the period's boundary as the
+    # simulator's does: no phase unless asked (services/local_planner/command_release.py).
+    phase = getattr(args, "command_phase", None)
+    tuning = [*seed, "--command-phase", str(0.0 if phase is None else phase)]
     services = {
         "global_planner": [],
-        "local_planner": ["--scenario", str(scenario), "--planner", args.planner, *seed],
+        "local_planner": ["--scenario", str(scenario), "--planner", args.planner, *tuning],
         "ros2_bridge": ["--ros2", args.ros2, "--as-base", *domain],
     }
     if record is not None:
