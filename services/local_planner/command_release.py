@@ -23,6 +23,7 @@ from __future__ import annotations
 import heapq
 import itertools
 import logging
+import statistics
 import threading
 import time
 from collections import deque
@@ -37,6 +38,8 @@ COALESCE_S = 0.002
 """Commands due this soon after the one the thread woke for leave with it: the robots one
 process hosts have their own estimates of the same tick's time, so their commands fall
 due within a millisecond or two, and one wake-up sends them all."""
+MIN_GAPS = 3
+"""Arrival gaps needed before the ticks' wall length is measured rather than assumed."""
 CLOCK_WINDOW_TICKS = 50
 """Ticks whose arrivals estimate when a tick is published (5 s at 10 Hz): long enough to
 hold an on-time arrival, short enough to follow a simulator that restarted its schedule."""
@@ -45,30 +48,50 @@ log = logging.getLogger("antnav.local_planner")
 
 
 class TickClock:
-    """When the simulator published tick ``k``, on this process's monotonic clock.
+    """When the simulator published tick ``k``, on this process's monotonic clock, and how
+    long a tick lasts on it (a simulator run with ``--speed 2`` ticks every half period).
 
-    The estimate is the smallest ``arrival − k · period`` of the last
-    :data:`CLOCK_WINDOW_TICKS` ticks: a callback delayed by the GIL makes an arrival
-    later, never earlier, so the minimum is the on-time one.  :meth:`observe` runs on the
-    Zenoh callback thread; the estimate is one float the robot's thread reads.
+    The tick's wall length is the median of the window's arrival gaps per tick (a late
+    callback lengthens one gap and shortens the next; the nominal period until
+    :data:`MIN_GAPS` gaps are in); the start is the smallest ``arrival − k · length`` of
+    the last :data:`CLOCK_WINDOW_TICKS` ticks: a callback delayed by the GIL makes an
+    arrival later, never earlier, so the minimum is the on-time one.  A tick number that
+    goes back (a new world) starts the window again.  :meth:`observe` runs on the Zenoh
+    callback thread; the estimate is one tuple the robot's thread reads.
     """
 
     def __init__(self, period_s: float, window_ticks: int = CLOCK_WINDOW_TICKS) -> None:
         self.period_s = period_s
-        self._offsets: deque[float] = deque(maxlen=window_ticks)
-        self._start_s: float | None = None
+        self._arrivals: deque[tuple[int, float]] = deque(maxlen=window_ticks)
+        self._gaps: deque[float] = deque(maxlen=window_ticks - 1)
+        """Between two arrivals of the window, per tick."""
+        self._estimate: tuple[float, float] | None = None
+        """(start, a tick's wall length), seconds."""
 
     def observe(self, tick: int, arrived_s: float) -> None:
         """Tick ``tick``'s odometry arrived at ``arrived_s``."""
-        self._offsets.append(arrived_s - tick * self.period_s)
-        self._start_s = min(self._offsets)
+        arrivals = self._arrivals
+        if arrivals and tick <= arrivals[-1][0]:
+            if tick == arrivals[-1][0]:
+                return  # the same tick again (a paused simulator repeats it): the first counts
+            arrivals.clear()
+            self._gaps.clear()
+        if arrivals:
+            last_tick, last_s = arrivals[-1]
+            self._gaps.append((arrived_s - last_s) / (tick - last_tick))
+        arrivals.append((tick, arrived_s))
+        gaps = self._gaps
+        length_s = statistics.median(gaps) if len(gaps) >= MIN_GAPS else self.period_s
+        start_s = min(at - k * length_s for k, at in arrivals)
+        self._estimate = (start_s, length_s)
 
     def due_s(self, tick: int, phase: float) -> float | None:
         """When a command answering ``tick`` is due (None before any arrival)."""
-        start_s = self._start_s
-        if start_s is None:
+        estimate = self._estimate
+        if estimate is None:
             return None
-        return start_s + (tick + phase) * self.period_s
+        start_s, length_s = estimate
+        return start_s + (tick + phase) * length_s
 
 
 class CommandRelease:

@@ -30,6 +30,17 @@ def test_the_tick_clock_follows_a_simulator_that_restarted_its_schedule() -> Non
     assert clock.due_s(6, 0.5) == pytest.approx(10.5 + 6.5 * PERIOD_S)
 
 
+def test_the_tick_clock_measures_a_tick_on_the_wall_clock_and_starts_again_in_a_new_world() -> None:
+    clock = TickClock(PERIOD_S, window_ticks=20)
+    for tick in range(10):  # a simulator run with --speed 2: a tick every 0.05 s of wall time
+        clock.observe(tick, 50.0 + tick * 0.05 + (0.03 if tick == 4 else 0.0))  # one late
+    clock.observe(9, 99.0)  # tick 9 again (a paused simulator repeats its tick): ignored
+    assert clock.due_s(10, 0.75) == pytest.approx(50.0 + 10.75 * 0.05)  # before tick 11 comes
+    for tick in range(3):  # restarted at --speed 1: tick 0 again, ten seconds later
+        clock.observe(tick, 60.0 + tick * PERIOD_S)
+    assert clock.due_s(3, 0.5) == pytest.approx(60.0 + 3.5 * PERIOD_S)  # too few gaps: nominal
+
+
 def test_commands_leave_at_their_due_time_in_due_order_and_a_late_one_at_once() -> None:
     release = CommandRelease()
     sent: list[tuple[str, float]] = []
