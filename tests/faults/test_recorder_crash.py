@@ -44,7 +44,10 @@ def test_a_sigkilled_recorder_loses_at_most_its_last_half_second(tmp_path: Path)
             killed = run.send("recorder", signal.SIGKILL)
             size = run.recording.stat().st_size
             run.restart("recorder")
-            run.wait_tick(run.odom.messages()[-1].tick + 10)  # the mission goes on
+            # The mission goes on; 2 ticks of slack: this test's own odometry collector
+            # may lag the hub, so a tick routed before the restarted recorder subscribed
+            # can still count as "after" here (a fresh clone's suite once saw 9 of 10).
+            run.wait_tick(run.odom.messages()[-1].tick + 12)
         finally:
             everything.undeclare()
     assert all(code == 0 for code in run.exit_codes.values()), f"{run.exit_codes}\n{run.tails()}"
