@@ -65,7 +65,10 @@ class TickAnswers:
             self.cmd_pub.publish(command)
             self.latency.sent(command.tick, command.v_mps, command.w_rps)
             return
-        sent_s = self.release.submit(due_s, lambda: self.cmd_pub.publish(command))
+        payload = encode(command)  # validated here: a bad command fails the robot's step
+        sent_s = self.release.submit(
+            due_s, lambda: self.cmd_pub.publish(command, payload), owner=self
+        )
         if sent_s > due_s:
             self.commands_after_phase += 1
         else:
@@ -93,9 +96,11 @@ class TickAnswers:
         }
 
     def close(self) -> None:
-        """Send what waits (a release of its own), then undeclare the publishers."""
+        """Send this robot's waiting commands, then undeclare the publishers."""
         if self._owns_release:
             self.release.close()
+        else:
+            self.release.send_waiting(self)
         for publisher in (self.cmd_pub, self.plan_pub, self.nav_pub):
             publisher.undeclare()
 

@@ -100,12 +100,12 @@ class CommandRelease:
 
     A command already due is sent by the submitting thread at once (nothing gained by a
     hand-over).  :meth:`close` sends what still waits, so a final stop is never lost.
-    A send that raises (its robot's publisher already undeclared) is logged and dropped.
+    A send that raises (the session closed under it) is logged and dropped.
     """
 
     def __init__(self, clock: Callable[[], float] = time.monotonic) -> None:
         self._clock = clock
-        self._due: list[tuple[float, int, Callable[[], object]]] = []
+        self._due: list[tuple[float, int, object, Callable[[], object]]] = []
         self._order = itertools.count()
         self._changed = threading.Condition()
         self._closed = False
@@ -114,16 +114,30 @@ class CommandRelease:
         self._thread = threading.Thread(target=self._run, name="command-release", daemon=True)
         self._thread.start()
 
-    def submit(self, due_s: float | None, send: Callable[[], object]) -> float:
-        """Send with ``send()`` at ``due_s`` (now if None or past); when it will be sent."""
+    def submit(
+        self, due_s: float | None, send: Callable[[], object], owner: object = None
+    ) -> float:
+        """Send with ``send()`` at ``due_s`` (now if None or past); when it will be sent.
+        ``owner``: whose command it is (see :meth:`send_waiting`)."""
         now = self._clock()
         if due_s is None or due_s <= now or self._closed:
             send()
             return now
         with self._changed:
-            heapq.heappush(self._due, (due_s, next(self._order), send))
+            heapq.heappush(self._due, (due_s, next(self._order), owner, send))
             self._changed.notify()
         return due_s
+
+    def send_waiting(self, owner: object) -> None:
+        """Send ``owner``'s waiting commands now (a hosted robot closing its publisher)."""
+        with self._changed:
+            mine = sorted(entry for entry in self._due if entry[2] is owner)
+            if not mine:
+                return
+            self._due = [entry for entry in self._due if entry[2] is not owner]
+            heapq.heapify(self._due)
+        for entry in mine:
+            _send(entry[3])
 
     def _run(self) -> None:
         while True:
@@ -138,7 +152,7 @@ class CommandRelease:
                 ready = []
                 until_s = self._clock() + COALESCE_S
                 while self._due and self._due[0][0] <= until_s:
-                    ready.append(heapq.heappop(self._due)[2])
+                    ready.append(heapq.heappop(self._due)[3])
                 self.batches += 1
             for send in ready:
                 _send(send)
@@ -147,7 +161,7 @@ class CommandRelease:
         """Send every waiting command now and stop the thread."""
         with self._changed:
             self._closed = True
-            waiting = [send for _, _, send in sorted(self._due)]
+            waiting = [entry[3] for entry in sorted(self._due)]
             self._due.clear()
             self._changed.notify()
         self._thread.join(timeout=1.0)
@@ -158,7 +172,7 @@ class CommandRelease:
 def _send(send: Callable[[], object]) -> None:
     try:
         send()
-    except Exception:  # a robot's publisher undeclared while its command waited
+    except Exception:  # the session closed under it (the process is stopping)
         log.debug("a waiting command was not sent", exc_info=True)
 
 

@@ -102,6 +102,25 @@ def test_close_sends_what_waits_and_a_failing_send_does_not_stop_the_others() ->
     assert sent == ["stop", "after close"]  # once closed: at once
 
 
+def test_a_hosted_robot_closing_sends_its_waiting_commands_and_leaves_the_others() -> None:
+    """The process's release outlives each hosted robot's publishers: a robot that closes
+    sends its own waiting command first (a final stop is not lost), the others' wait."""
+    release = CommandRelease()
+    sent: list[str] = []
+    a, b = object(), object()
+    try:
+        far = time.monotonic() + 3600.0
+        release.submit(far, lambda: sent.append("a stop"), owner=a)
+        release.submit(far - 1.0, lambda: sent.append("b"), owner=b)
+        release.send_waiting(a)
+        assert sent == ["a stop"]
+        release.send_waiting(a)  # nothing left of a's
+        assert sent == ["a stop"]
+    finally:
+        release.close()
+    assert sent == ["a stop", "b"]
+
+
 def test_a_failing_send_on_the_thread_leaves_it_running() -> None:
     release = CommandRelease()
     came = threading.Event()
